@@ -1,0 +1,1 @@
+"""Public benchmarks run through handbench's filters (BROAD)."""

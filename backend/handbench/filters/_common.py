@@ -1,0 +1,174 @@
+"""What the three filters share: input checking, the multi-rate layout, the result type.
+
+Rates.  The gyroscope drives every filter: sample ``i`` of ``gyr`` lies at ``t = i / rate_hz``.
+Accelerometer and magnetometer samples may come slower (the glove: 200 Hz gyro, 100 Hz acc/mag);
+``rate_hz / acc_rate_hz`` must then be an integer ``k`` and acc/mag sample ``j`` lies at gyro index
+``j·k``.  A correction is applied only on the gyro step where a *new* acc/mag sample arrives —
+never from a held sample, which would count one measurement ``k`` times.  Filters whose gains are
+rates (Madgwick's β, ζ) weight that correction by the acc/mag period ``k / rate_hz``, so a gain
+means the same thing at every rate.
+
+Missing data.  A row of NaN in ``acc`` skips that correction (gyro integration only); a row of NaN
+in ``mag`` falls back to the gravity-only (IMU) correction for that sample; a sensor whose whole
+``mag`` is NaN is treated as a sensor without a magnetometer.  Gyroscope samples must be finite.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from handbench.kinematics.quaternion import quat_from_acc_mag
+
+__all__ = ["FilterResult", "Prepared", "prepare_inputs", "check_gain"]
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """Output of a batch filter call.
+
+    Attributes
+    ----------
+    quat_wxyz:
+        Sensor→earth orientation in the NWU earth frame, ``(N, 4)`` or ``(S, N, 4)``, unit norm,
+        one row per gyroscope sample (the state *after* that sample).
+    gyr_bias_rad_s:
+        Estimated gyroscope bias in rad/s, same leading shape, 3 columns.  All zeros for a filter
+        that estimates no bias (see ``estimates_bias``).
+    residual:
+        Norm of the measurement residual used at each correction (dimensionless, normalised
+        vectors), NaN on steps without a correction.  Madgwick: ``‖f(q)‖`` of the objective
+        function; GN+CF: ``‖ε‖`` after the last Gauss–Newton iteration; EKF: the innovation norm.
+    algorithm:
+        ``"madgwick"``, ``"gncf"`` or ``"ekf"``.
+    params:
+        The params dataclass the filter ran with.
+    estimates_bias:
+        Whether ``gyr_bias_rad_s`` is an estimate.
+    """
+
+    quat_wxyz: np.ndarray
+    gyr_bias_rad_s: np.ndarray
+    residual: np.ndarray
+    algorithm: str
+    params: object
+    estimates_bias: bool
+
+
+@dataclass(frozen=True)
+class Prepared:
+    gyr: np.ndarray  # (S, N, 3) rad/s, C-contiguous float64
+    acc: np.ndarray  # (S, M, 3)
+    mag: np.ndarray  # (S, M, 3), NaN where absent
+    has_mag: np.ndarray  # (S,) bool
+    q0: np.ndarray  # (S, 4)
+    k: int  # gyro samples per acc/mag sample
+    dt: float  # gyro period, s
+    squeeze: bool  # input was (N, 3)
+
+    def finish(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        return tuple(a[0] if self.squeeze else a for a in arrays)
+
+
+def check_gain(name: str, value: float, *, low: float = 0.0, high: float = math.inf,
+               low_open: bool = False, high_open: bool = False) -> None:
+    """Raise ``ValueError`` naming the parameter if ``value`` is not a finite number in range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) and not (v == math.inf and high == math.inf and not high_open):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if v < low or (low_open and v == low):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    if v > high or (high_open and v == high):
+        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high}, got {value!r}")
+
+
+def _as_3d(name: str, a: np.ndarray | None, width: int) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[-1] != width:
+        raise ValueError(f"{name} must have shape (N, {width}) or (S, N, {width}), got {np.shape(a)}")
+    return np.ascontiguousarray(arr)
+
+
+def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
+                   q0: np.ndarray | None) -> Prepared:
+    """Validate and lay out filter inputs (see the module docstring for the rules)."""
+    check_gain("rate_hz", rate_hz, low=0.0, low_open=True)
+    if acc_rate_hz is None:
+        acc_rate_hz = rate_hz
+    check_gain("acc_rate_hz", acc_rate_hz, low=0.0, low_open=True)
+    ratio = rate_hz / acc_rate_hz
+    k = int(round(ratio))
+    if k < 1 or abs(ratio - k) > 1e-9 * ratio:
+        raise ValueError(
+            f"rate_hz / acc_rate_hz must be a whole number (gyro at {rate_hz} Hz, "
+            f"acc/mag at {acc_rate_hz} Hz)")
+    squeeze = np.ndim(gyr) == 2
+    g = _as_3d("gyr", gyr, 3)
+    a = _as_3d("acc", acc, 3)
+    if (np.ndim(acc) == 2) != squeeze:
+        raise ValueError("gyr and acc must both be (N, 3) or both be (S, N, 3)")
+    s, n, _ = g.shape
+    if a.shape[0] != s:
+        raise ValueError(f"gyr has {s} sensors but acc has {a.shape[0]}")
+    if n == 0:
+        raise ValueError("gyr has no samples")
+    if not np.all(np.isfinite(g)):
+        bad = np.argwhere(~np.isfinite(g))[0]
+        raise ValueError(f"gyr must be finite: NaN or inf at sensor {bad[0]}, sample {bad[1]}")
+    m_expected_hi = -(-n // k)
+    m_expected_lo = n // k
+    if not (m_expected_lo <= a.shape[1] <= m_expected_hi):
+        raise ValueError(
+            f"acc has {a.shape[1]} samples at {acc_rate_hz} Hz but gyr has {n} at {rate_hz} Hz "
+            f"(expected {m_expected_hi})")
+    if mag is None:
+        mg = np.full_like(a, np.nan)
+    else:
+        mg = _as_3d("mag", mag, 3)
+        if mg.shape != a.shape:
+            raise ValueError(f"mag must have the shape of acc {a.shape}, got {mg.shape}")
+        mg = mg.copy()
+        mg[~np.all(np.isfinite(mg), axis=-1)] = np.nan
+    if np.any(np.isinf(a)):
+        raise ValueError("acc must not contain inf (use NaN for a missing sample)")
+    has_mag = np.any(np.all(np.isfinite(mg), axis=-1), axis=-1)
+    if q0 is None:
+        q_init = np.empty((s, 4))
+        for i in range(s):  # per sensor, not per sample
+            ok = np.all(np.isfinite(a[i]), axis=-1) & (np.linalg.norm(np.nan_to_num(a[i]), axis=-1) > 0)
+            if not np.any(ok):
+                raise ValueError(f"sensor {i}: no finite accelerometer sample to initialise from")
+            j = int(np.argmax(ok))
+            m_j = mg[i, j] if np.all(np.isfinite(mg[i, j])) else None
+            q_init[i] = quat_from_acc_mag(a[i, j], m_j)
+    else:
+        q_init = np.asarray(q0, dtype=np.float64)
+        if q_init.shape == (4,):
+            q_init = np.broadcast_to(q_init, (s, 4))
+        if q_init.shape != (s, 4):
+            raise ValueError(f"q0 must have shape (4,) or ({s}, 4), got {np.shape(q0)}")
+        nq = np.linalg.norm(q_init, axis=-1, keepdims=True)
+        if not np.all(np.isfinite(nq)) or np.any(nq == 0):
+            raise ValueError("q0 must be a finite, non-zero quaternion")
+        q_init = q_init / nq
+    return Prepared(gyr=g, acc=np.ascontiguousarray(a), mag=np.ascontiguousarray(mg),
+                    has_mag=has_mag, q0=np.ascontiguousarray(q_init), k=k, dt=1.0 / rate_hz,
+                    squeeze=squeeze)
+
+
+def params_replace(params, overrides: dict[str, object]):
+    """``dataclasses.replace`` with a clear error for unknown field names."""
+    names = {f.name for f in dataclasses.fields(params)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(
+            f"unknown parameter(s) {', '.join(unknown)} for {type(params).__name__}; "
+            f"valid: {', '.join(sorted(names))}")
+    return dataclasses.replace(params, **overrides)

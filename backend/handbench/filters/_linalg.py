@@ -1,0 +1,56 @@
+"""Tiny dense linear algebra for the compiled filter loops (no allocation per call)."""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def chol_solve_inplace(a, b, n, nrhs):  # pragma: no cover - compiled
+    """Solve ``A X = B`` for symmetric positive definite ``A`` (n×n, overwritten by its Cholesky
+    factor) and ``B`` (n×nrhs, overwritten by ``X``).  Returns False if ``A`` is not positive definite."""
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    for c in range(nrhs):
+        for i in range(n):  # forward: L y = b
+            s = b[i, c]
+            for k in range(i):
+                s -= a[i, k] * b[k, c]
+            b[i, c] = s / a[i, i]
+        for i in range(n - 1, -1, -1):  # backward: Lᵀ x = y
+            s = b[i, c]
+            for k in range(i + 1, n):
+                s -= a[k, i] * b[k, c]
+            b[i, c] = s / a[i, i]
+    return True
+
+
+@njit(cache=True, inline="always")
+def d_rot(w, x, y, z, vx, vy, vz, out, row):  # pragma: no cover - compiled
+    """Jacobian of ``R(q) v`` w.r.t. ``q = (w, x, y, z)`` (quadratic form of ``R``), written to
+    ``out[row:row+3, 0:4]``."""
+    out[row + 0, 0] = 2.0 * (w * vx - z * vy + y * vz)
+    out[row + 1, 0] = 2.0 * (z * vx + w * vy - x * vz)
+    out[row + 2, 0] = 2.0 * (-y * vx + x * vy + w * vz)
+    out[row + 0, 1] = 2.0 * (x * vx + y * vy + z * vz)
+    out[row + 1, 1] = 2.0 * (y * vx - x * vy - w * vz)
+    out[row + 2, 1] = 2.0 * (z * vx + w * vy - x * vz)
+    out[row + 0, 2] = 2.0 * (-y * vx + x * vy + w * vz)
+    out[row + 1, 2] = 2.0 * (x * vx + y * vy + z * vz)
+    out[row + 2, 2] = 2.0 * (-w * vx + z * vy - y * vz)
+    out[row + 0, 3] = 2.0 * (-z * vx - w * vy + x * vz)
+    out[row + 1, 3] = 2.0 * (w * vx - z * vy + y * vz)
+    out[row + 2, 3] = 2.0 * (x * vx + y * vy + z * vz)

@@ -1,0 +1,93 @@
+"""Read BROAD trials (HDF5 or MATLAB .mat).
+
+BROAD: Laidig, Caruso, Cereatti, Seel, "BROAD — A Benchmark for Robust Inertial Orientation
+Estimation", Data 6(7):72, 2021, doi:10.3390/data6070072 (CC BY 4.0).  Each trial holds
+``imu_gyr`` (rad/s), ``imu_acc`` (m/s²), ``imu_mag`` (µT), ``opt_quat`` (sensor→ENU, scalar first,
+NaN where markers were lost), ``opt_pos`` (m), ``movement`` (bool) and ``sampling_rate`` (Hz).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["BroadTrial", "read_broad"]
+
+_FIELDS = ("imu_gyr", "imu_acc", "imu_mag", "opt_quat", "movement", "sampling_rate")
+
+
+@dataclass(frozen=True)
+class BroadTrial:
+    name: str
+    gyr_rad_s: np.ndarray  # (N, 3)
+    acc_m_s2: np.ndarray  # (N, 3)
+    mag_uT: np.ndarray  # (N, 3)
+    opt_quat_enu: np.ndarray  # (N, 4) sensor→ENU, NaN rows where optical data is missing
+    movement: np.ndarray  # (N,) bool
+    rate_hz: float
+
+
+def read_broad(path: str | Path) -> BroadTrial:
+    """Read one BROAD trial; raises ``ValueError`` naming the file and the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix in (".hdf5", ".h5"):
+        raw = _read_hdf5(path)
+    elif suffix == ".mat":
+        raw = _read_mat(path)
+    else:
+        raise ValueError(f"{path}: not a BROAD trial (expected .hdf5, .h5 or .mat)")
+    missing = [f for f in _FIELDS if f not in raw]
+    if missing:
+        raise ValueError(f"{path}: missing BROAD field(s) {', '.join(missing)}")
+    gyr = np.ascontiguousarray(np.asarray(raw["imu_gyr"], dtype=np.float64))
+    n = gyr.shape[0]
+    out = {}
+    for key, width in (("imu_gyr", 3), ("imu_acc", 3), ("imu_mag", 3), ("opt_quat", 4)):
+        a = np.ascontiguousarray(np.asarray(raw[key], dtype=np.float64))
+        if a.ndim != 2 or a.shape != (n, width):
+            raise ValueError(f"{path}: field {key} has shape {a.shape}, expected ({n}, {width})")
+        out[key] = a
+    movement = np.asarray(raw["movement"]).reshape(-1).astype(bool)
+    if movement.shape != (n,):
+        raise ValueError(f"{path}: field movement has {movement.shape[0]} samples, expected {n}")
+    rate = float(np.asarray(raw["sampling_rate"]).reshape(-1)[0])
+    if not np.isfinite(rate) or rate <= 0:
+        raise ValueError(f"{path}: sampling_rate must be a positive number, got {rate}")
+    for key in ("imu_gyr", "imu_acc", "imu_mag"):
+        if not np.all(np.isfinite(out[key])):
+            raise ValueError(f"{path}: field {key} contains NaN or inf")
+    return BroadTrial(name=path.stem, gyr_rad_s=out["imu_gyr"], acc_m_s2=out["imu_acc"],
+                      mag_uT=out["imu_mag"], opt_quat_enu=out["opt_quat"], movement=movement,
+                      rate_hz=rate)
+
+
+def _read_hdf5(path: Path) -> dict:
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            raw = {k: f[k][()] for k in f.keys() if k in _FIELDS}
+            if "sampling_rate" in f.attrs:
+                raw["sampling_rate"] = f.attrs["sampling_rate"]
+    except OSError as e:
+        raise ValueError(f"{path}: not a readable HDF5 file ({e})") from None
+    return raw
+
+
+def _read_mat(path: Path) -> dict:
+    import scipy.io
+
+    try:
+        return scipy.io.loadmat(path)
+    except NotImplementedError:  # MATLAB v7.3 files are HDF5 inside, stored transposed
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            return {k: np.asarray(f[k][()]).T for k in f.keys() if k in _FIELDS}
+    except (ValueError, OSError) as e:
+        raise ValueError(f"{path}: not a readable .mat file ({e})") from None

@@ -1,0 +1,25 @@
+"""Shared fixtures.  Real data comes from ``sample_data/broad`` (BROAD, CC BY 4.0, committed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BROAD_DIR = ROOT / "sample_data" / "broad"
+BROAD_FILES = sorted(BROAD_DIR.glob("*.hdf5"))
+
+
+@pytest.fixture(scope="session")
+def broad_trials():
+    from handbench.io.broad import read_broad
+
+    assert len(BROAD_FILES) == 6, f"expected the six BROAD trials in {BROAD_DIR}"
+    return {p.name[:2]: read_broad(p) for p in BROAD_FILES}
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
