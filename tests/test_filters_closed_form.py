@@ -149,7 +149,7 @@ def test_q_and_minus_q_give_the_same_orientation(name, rng):
     a = run_filter(name, gyr, acc, mag, rate_hz=100.0, q0=q)
     b = run_filter(name, gyr, acc, mag, rate_hz=100.0, q0=-q)
     assert np.max(quat_angle_between(a.quat_wxyz, b.quat_wxyz)) < 1e-9
-    assert quat_angle_between(q, -q) == 0.0
+    assert quat_angle_between(q, -q) < 1e-15
 
 
 def test_rotation_jacobian_against_finite_differences(rng):

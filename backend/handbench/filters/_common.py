@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from numba import njit
+
 from handbench.kinematics.quaternion import quat_from_acc_mag
 
 __all__ = ["FilterResult", "Prepared", "prepare_inputs", "check_gain"]
@@ -63,7 +65,6 @@ class Prepared:
     gyr: np.ndarray  # (S, N, 3) rad/s, C-contiguous float64
     acc: np.ndarray  # (S, M, 3)
     mag: np.ndarray  # (S, M, 3), NaN where absent
-    has_mag: np.ndarray  # (S,) bool
     q0: np.ndarray  # (S, 4)
     k: int  # gyro samples per acc/mag sample
     dt: float  # gyro period, s
@@ -119,9 +120,6 @@ def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
         raise ValueError(f"gyr has {s} sensors but acc has {a.shape[0]}")
     if n == 0:
         raise ValueError("gyr has no samples")
-    if not np.all(np.isfinite(g)):
-        bad = np.argwhere(~np.isfinite(g))[0]
-        raise ValueError(f"gyr must be finite: NaN or inf at sensor {bad[0]}, sample {bad[1]}")
     m_expected_hi = -(-n // k)
     m_expected_lo = n // k
     if not (m_expected_lo <= a.shape[1] <= m_expected_hi):
@@ -129,25 +127,25 @@ def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
             f"acc has {a.shape[1]} samples at {acc_rate_hz} Hz but gyr has {n} at {rate_hz} Hz "
             f"(expected {m_expected_hi})")
     if mag is None:
-        mg = np.full_like(a, np.nan)
+        mg = np.full(a.shape, np.nan)
     else:
         mg = _as_3d("mag", mag, 3)
         if mg.shape != a.shape:
             raise ValueError(f"mag must have the shape of acc {a.shape}, got {mg.shape}")
-        mg = mg.copy()
-        mg[~np.all(np.isfinite(mg), axis=-1)] = np.nan
-    if np.any(np.isinf(a)):
+    bad_gyr, inf_acc, inf_mag, first_acc, first_mag_ok = _scan(g, a, mg)
+    if bad_gyr >= 0:
+        raise ValueError(f"gyr must be finite: NaN or inf at sensor {bad_gyr // n}, sample {bad_gyr % n}")
+    if inf_acc:
         raise ValueError("acc must not contain inf (use NaN for a missing sample)")
-    has_mag = np.any(np.all(np.isfinite(mg), axis=-1), axis=-1)
+    if inf_mag:
+        raise ValueError("mag must not contain inf (use NaN for a missing sample)")
     if q0 is None:
         q_init = np.empty((s, 4))
         for i in range(s):  # per sensor, not per sample
-            ok = np.all(np.isfinite(a[i]), axis=-1) & (np.linalg.norm(np.nan_to_num(a[i]), axis=-1) > 0)
-            if not np.any(ok):
-                raise ValueError(f"sensor {i}: no finite accelerometer sample to initialise from")
-            j = int(np.argmax(ok))
-            m_j = mg[i, j] if np.all(np.isfinite(mg[i, j])) else None
-            q_init[i] = quat_from_acc_mag(a[i, j], m_j)
+            j = first_acc[i]
+            if j < 0:
+                raise ValueError(f"sensor {i}: no finite, non-zero accelerometer sample to initialise from")
+            q_init[i] = quat_from_acc_mag(a[i, j], mg[i, j] if first_mag_ok[i] else None)
     else:
         q_init = np.asarray(q0, dtype=np.float64)
         if q_init.shape == (4,):
@@ -158,9 +156,48 @@ def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
         if not np.all(np.isfinite(nq)) or np.any(nq == 0):
             raise ValueError("q0 must be a finite, non-zero quaternion")
         q_init = q_init / nq
-    return Prepared(gyr=g, acc=np.ascontiguousarray(a), mag=np.ascontiguousarray(mg),
-                    has_mag=has_mag, q0=np.ascontiguousarray(q_init), k=k, dt=1.0 / rate_hz,
+    return Prepared(gyr=g, acc=a, mag=mg, q0=np.ascontiguousarray(q_init), k=k, dt=1.0 / rate_hz,
                     squeeze=squeeze)
+
+
+@njit(cache=True)
+def _scan(g, a, mg):  # pragma: no cover - compiled
+    """One pass over the inputs: first non-finite gyro sample (flat index or -1), whether acc or
+    mag hold inf, and per sensor the first usable acc sample and whether mag is usable there."""
+    n_sensors, n, _ = g.shape
+    bad = -1
+    for si in range(n_sensors):
+        for i in range(n):
+            for c in range(3):
+                v = g[si, i, c]
+                if bad < 0 and not (v - v == 0.0):
+                    bad = si * n + i
+    inf_acc = False
+    inf_mag = False
+    first = np.full(n_sensors, -1, np.int64)
+    mag_ok = np.zeros(n_sensors, np.bool_)
+    for si in range(n_sensors):
+        for j in range(a.shape[1]):
+            ok = True
+            nrm = 0.0
+            for c in range(3):
+                v = a[si, j, c]
+                if v != v:
+                    ok = False
+                elif v - v != 0.0:
+                    inf_acc = True
+                    ok = False
+                nrm += v * v
+                w = mg[si, j, c]
+                if w == w and w - w != 0.0:
+                    inf_mag = True
+            if ok and nrm > 0.0 and first[si] < 0:
+                first[si] = j
+                m2 = 0.0
+                for c in range(3):
+                    m2 += mg[si, j, c] * mg[si, j, c]
+                mag_ok[si] = m2 > 0.0 and m2 == m2
+    return bad, inf_acc, inf_mag, first, mag_ok
 
 
 def params_replace(params, overrides: dict[str, object]):
