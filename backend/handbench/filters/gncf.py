@@ -141,7 +141,6 @@ def _kernel(gyr, acc, mag, q0, k, dt, alpha, n_iter, out_q, out_r):  # pragma: n
                     mx /= nm
                     my /= nm
                     mz /= nm
-                rows = 6 if have_mag else 3
                 # 2. Gauss-Newton from the previous estimate
                 ow = w
                 ox = x

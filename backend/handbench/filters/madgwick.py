@@ -1,9 +1,9 @@
 """Madgwick's gradient-descent MARG/IMU filter with gyroscope-bias drift compensation.
 
 Madgwick, Harrison, Vaidyanathan, "Estimation of IMU and MARG orientation using a gradient
-descent algorithm", ICORR 2011, doi:10.1109/ICORR.2011.5975346 (eqs. numbered as there), and
-the ζ-extension of Madgwick's 2010 report "An efficient orientation filter for inertial and
-inertial/magnetic sensor arrays" (§3.3–3.5, appendix B).  Kieliba et al. run it with β = 0.041,
+descent algorithm", ICORR 2011, doi:10.1109/ICORR.2011.5975346, and Madgwick's 2010 report
+"An efficient orientation filter for inertial and inertial/magnetic sensor arrays" (§3.3–3.5,
+appendix B), which adds the ζ term; equation numbers below are the report's.  Kieliba et al. run it with β = 0.041,
 ζ = 0.02 and β = 2 during the first second of every trial (paper §II.C.3).
 
 Per gyroscope step (NWU earth frame, ``q`` sensor→earth, previous estimate ``q``):
@@ -17,7 +17,7 @@ Per gyroscope step (NWU earth frame, ``q`` sensor→earth, previous estimate ``q
 Decisions the paper leaves open, taken here (each is tested):
 
 * the flux reference ``b`` is computed from the previous estimate, inside the same step
-  (as the ICORR paper's eqs. 45–46 and the ``ahrs`` port);
+  (as in the ICORR paper and the ``ahrs`` port);
 * correction only when a new acc/mag sample arrives, weighted by its period ``Δt_acc``
   (``_common``), so β [rad/s] and ζ [rad/s²] keep their meaning at 200 Hz gyro / 100 Hz acc;
 * ζ is inactive while the start-up gain acts: the normalised gradient then measures the
