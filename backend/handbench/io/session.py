@@ -1,0 +1,443 @@
+"""Load and validate a recording session (folder or ``.zip``); format in ``docs/session-format.md``.
+
+Loading returns typed objects in SI units (rad/s, m/s², µT, s, m).  Everything wrong with a
+session is collected as :class:`SessionIssue` (file, field, problem) and raised together as
+:class:`SessionError`, so ``handbench check`` can list every problem at once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handbench.io.c3d import MarkerData, read_c3d
+from handbench.model.hand import load_hand_model
+
+__all__ = ["RECORDING_KINDS", "GRASPS", "Event", "GloveData", "Recording", "Session", "SessionIssue",
+           "SessionError", "load_session", "open_session_path"]
+
+FORMAT = "handbench-session"
+VERSION = 1
+RECORDING_KINDS = ("sensor_calibration", "magnetometer_calibration", "anatomical_calibration",
+                   "repeatability_flat", "repeatability_clenched", "static_grasps", "circular_pointing")
+#: The ten grasps of Kieliba et al. Fig. 3 (GRASP taxonomy, Feix et al.).
+GRASPS = ("book", "pencil", "open_hand", "hook_bag", "pinch_pin", "spherical_ball", "credit_card",
+          "power_hammer", "lateral_key", "cylindrical_glass")
+G = 9.80665
+_GYR = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
+_ACC = {"m/s^2": 1.0, "g": G}
+_MAG = {"uT": 1.0, "nT": 1e-3, "mT": 1e3, "G": 100.0}
+MAX_ZIP_BYTES = 2 * 1024**3
+
+
+@dataclass(frozen=True)
+class SessionIssue:
+    file: str
+    field: str
+    problem: str
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.field}: {self.problem}"
+
+
+class SessionError(ValueError):
+    """A session that cannot be used; ``issues`` lists every problem found."""
+
+    def __init__(self, issues: list[SessionIssue]):
+        self.issues = list(issues)
+        super().__init__("invalid session:\n" + "\n".join(f"  - {i}" for i in self.issues))
+
+
+@dataclass(frozen=True)
+class Event:
+    name: str
+    start_s: float
+    end_s: float
+    label: str | None = None
+    trial: int | None = None
+
+
+@dataclass(frozen=True)
+class GloveData:
+    """One recording of the glove, SI units.  Gyro at ``gyr_rate_hz``, acc/mag at ``acc_rate_hz``."""
+
+    sensors: tuple[str, ...]
+    t_s: np.ndarray  # (N,) gyro sample times
+    gyr_rad_s: np.ndarray  # (S, N, 3)
+    acc_m_s2: np.ndarray  # (S, M, 3)
+    mag_uT: np.ndarray  # (S, M, 3), NaN for sensors without a magnetometer
+    has_mag: np.ndarray  # (S,)
+    gyr_rate_hz: float
+    acc_rate_hz: float
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0]) + 1.0 / self.gyr_rate_hz
+
+
+@dataclass(frozen=True)
+class Recording:
+    id: str
+    kind: str
+    glove: GloveData
+    vicon: MarkerData | None
+    events: tuple[Event, ...]
+    glove_file: str
+    vicon_file: str | None
+
+
+@dataclass(frozen=True)
+class Session:
+    root: Path
+    subject_id: str
+    hand_length_m: float
+    handedness: str
+    recordings: tuple[Recording, ...]
+    manifest: dict = field(repr=False)
+
+    def recording(self, rec_id: str) -> Recording:
+        for r in self.recordings:
+            if r.id == rec_id:
+                return r
+        raise KeyError(rec_id)
+
+    def by_kind(self, kind: str) -> tuple[Recording, ...]:
+        return tuple(r for r in self.recordings if r.kind == kind)
+
+
+def open_session_path(path: str | Path, workdir: str | Path) -> Path:
+    """The folder holding ``session.json``: ``path`` itself, or ``path`` (a ``.zip``) safely
+    extracted into ``workdir`` (no absolute paths, no ``..``, bounded total size)."""
+    path = Path(path)
+    if path.is_dir():
+        return path
+    if not path.is_file():
+        raise SessionError([SessionIssue(str(path), "path", "no such file or folder")])
+    if not zipfile.is_zipfile(path):
+        raise SessionError([SessionIssue(str(path), "path", "neither a session folder nor a .zip file")])
+    dest = Path(workdir)
+    with zipfile.ZipFile(path) as z:
+        total = 0
+        for info in z.infolist():
+            name = info.filename
+            if name.startswith(("/", "\\")) or ".." in Path(name).parts or ":" in name:
+                raise SessionError([SessionIssue(str(path), name, "unsafe path in zip (absolute or '..')")])
+            total += info.file_size
+            if total > MAX_ZIP_BYTES:
+                raise SessionError([SessionIssue(str(path), "size", "zip expands to more than 2 GiB")])
+        z.extractall(dest)
+    manifests = sorted(dest.rglob("session.json"), key=lambda p: len(p.parts))
+    if not manifests:
+        raise SessionError([SessionIssue(str(path), "session.json", "no session.json in the zip")])
+    return manifests[0].parent
+
+
+def load_session(path: str | Path, *, read_vicon: bool = True) -> Session:
+    """Load a session folder or ``.zip``; raises :class:`SessionError` listing every problem."""
+    path = Path(path)
+    if path.is_file() and zipfile.is_zipfile(path):
+        tmp = tempfile.mkdtemp(prefix="handbench-session-")
+        try:
+            root = open_session_path(path, tmp)
+            return _load_folder(root, read_vicon=read_vicon)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return _load_folder(open_session_path(path, "."), read_vicon=read_vicon)
+
+
+def _load_folder(root: Path, *, read_vicon: bool) -> Session:
+    issues: list[SessionIssue] = []
+    mpath = root / "session.json"
+    if not mpath.is_file():
+        raise SessionError([SessionIssue(str(root), "session.json", "missing manifest")])
+    try:
+        man = json.loads(mpath.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SessionError([SessionIssue("session.json", "json", f"not valid JSON ({e})")]) from None
+    if not isinstance(man, dict):
+        raise SessionError([SessionIssue("session.json", "json", "the manifest must be an object")])
+
+    def need(obj, key, typ, where):
+        v = obj.get(key) if isinstance(obj, dict) else None
+        if not isinstance(v, typ) or isinstance(v, bool) and typ is not bool:
+            issues.append(SessionIssue("session.json", f"{where}{key}",
+                                       f"required, must be {getattr(typ, '__name__', typ)}"))
+            return None
+        return v
+
+    if man.get("format") != FORMAT:
+        issues.append(SessionIssue("session.json", "format", f"must be {FORMAT!r}"))
+    if man.get("version") != VERSION:
+        issues.append(SessionIssue("session.json", "version", f"unsupported version {man.get('version')!r} (expected {VERSION})"))
+    subj = man.get("subject") if isinstance(man.get("subject"), dict) else {}
+    sid = need(subj, "id", str, "subject.")
+    hl = need(subj, "hand_length_m", (int, float), "subject.")
+    if hl is not None and not 0.10 <= hl <= 0.30:
+        issues.append(SessionIssue("session.json", "subject.hand_length_m", f"{hl} m is not a human hand length (0.10–0.30 m)"))
+        hl = None
+    hand = subj.get("handedness")
+    if hand != "right":
+        issues.append(SessionIssue("session.json", "subject.handedness",
+                                   f"{hand!r}: only right-hand gloves are supported (the model is a right hand)"))
+    glove = man.get("glove") if isinstance(man.get("glove"), dict) else {}
+    model = load_hand_model(hl or 0.194)
+    sensors = need(glove, "sensors", list, "glove.") or []
+    unknown = [s for s in sensors if s not in model.sensor_names]
+    if unknown:
+        issues.append(SessionIssue("session.json", "glove.sensors",
+                                   f"unknown sensor(s) {', '.join(map(str, unknown))}; the hand model has {', '.join(model.sensor_names)}"))
+    if len(set(sensors)) != len(sensors):
+        issues.append(SessionIssue("session.json", "glove.sensors", "a sensor is listed twice"))
+    mags = glove.get("magnetometers", [])
+    if not isinstance(mags, list) or any(m not in sensors for m in mags):
+        issues.append(SessionIssue("session.json", "glove.magnetometers", "must list sensors from glove.sensors"))
+        mags = []
+    gr = need(glove, "gyr_rate_hz", (int, float), "glove.")
+    ar = need(glove, "acc_rate_hz", (int, float), "glove.")
+    k = None
+    if gr and ar:
+        if gr <= 0 or ar <= 0 or abs(gr / ar - round(gr / ar)) > 1e-9 or round(gr / ar) < 1:
+            issues.append(SessionIssue("session.json", "glove.acc_rate_hz", "gyr_rate_hz must be a whole multiple of acc_rate_hz"))
+        else:
+            k = int(round(gr / ar))
+    units = glove.get("units") if isinstance(glove.get("units"), dict) else {}
+    conv = {}
+    for key, table in (("gyr", _GYR), ("acc", _ACC), ("mag", _MAG)):
+        conv[key] = _unit_factor(units.get(key), key, table, issues)
+    if issues:
+        raise SessionError(issues)
+
+    recs = man.get("recordings")
+    if not isinstance(recs, list) or not recs:
+        raise SessionError([SessionIssue("session.json", "recordings", "required, a non-empty list")])
+    recordings = []
+    seen = set()
+    expected_markers = set(model.marker_names)
+    for ri, rec in enumerate(recs):
+        where = f"recordings[{ri}]."
+        rid = need(rec, "id", str, where)
+        kind = need(rec, "kind", str, where)
+        gfile = need(rec, "glove", str, where)
+        if rid in seen:
+            issues.append(SessionIssue("session.json", f"{where}id", f"duplicate recording id {rid!r}"))
+        seen.add(rid)
+        if kind is not None and kind not in RECORDING_KINDS:
+            issues.append(SessionIssue("session.json", f"{where}kind", f"unknown kind {kind!r}; one of {', '.join(RECORDING_KINDS)}"))
+        if None in (rid, kind, gfile):
+            continue
+        n_before = len(issues)
+        gdata = _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues)
+        events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
+        vicon = None
+        vfile = rec.get("vicon")
+        if vfile is not None:
+            if not isinstance(vfile, str):
+                issues.append(SessionIssue("session.json", f"{where}vicon", "must be a file name or null"))
+            elif not (root / vfile).is_file():
+                issues.append(SessionIssue(vfile, "file", "missing file"))
+            elif read_vicon:
+                try:
+                    vicon = read_c3d(root / vfile)
+                except ValueError as e:
+                    issues.append(SessionIssue(vfile, "c3d", str(e).split(": ", 1)[-1]))
+                else:
+                    missing = sorted(expected_markers - set(vicon.labels))
+                    if missing:
+                        issues.append(SessionIssue(vfile, "POINT:LABELS",
+                                                   f"labels do not match the hand model: missing {', '.join(missing)}"))
+        if len(issues) == n_before and gdata is not None:
+            recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=vicon, events=events,
+                                        glove_file=gfile, vicon_file=vfile))
+    if issues:
+        raise SessionError(issues)
+    return Session(root=root, subject_id=sid, hand_length_m=float(hl), handedness=hand,
+                   recordings=tuple(recordings), manifest=man)
+
+
+def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
+    """``(factor, is_counts)``: SI value = raw × factor."""
+    where = f"glove.units.{key}"
+    if not isinstance(spec, dict) or not isinstance(spec.get("unit"), str):
+        issues.append(SessionIssue("session.json", where, "required: {\"unit\": ...}"))
+        return None
+    unit = spec["unit"]
+    if unit in table:
+        return table[unit], False
+    if unit == "counts":
+        fs, fsu = spec.get("full_scale"), spec.get("full_scale_unit")
+        if not isinstance(fs, (int, float)) or fs <= 0 or fsu not in table:
+            issues.append(SessionIssue("session.json", where,
+                                       f"counts need a positive full_scale and a full_scale_unit in {', '.join(table)}"))
+            return None
+        return fs * table[fsu] / 32768.0, True
+    issues.append(SessionIssue("session.json", where, f"unknown unit {unit!r}; one of counts, {', '.join(table)}"))
+    return None
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Start and end (inclusive) indices of the True runs of a 1-D mask."""
+    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
+
+
+def _read_table(path: Path):
+    import pandas as pd
+
+    if path.suffix.lower() == ".csv":
+        return pd.read_csv(path)
+    if path.suffix.lower() == ".parquet":
+        return pd.read_parquet(path)
+    raise ValueError("glove files must be .csv or .parquet")
+
+
+def _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveData | None:
+    path = root / gfile
+    if not path.is_file():
+        issues.append(SessionIssue(gfile, "file", "missing file"))
+        return None
+    try:
+        df = _read_table(path)
+    except Exception as e:  # pandas/pyarrow raise many types on a broken file
+        issues.append(SessionIssue(gfile, "file", f"not a readable table ({type(e).__name__}: {e})"))
+        return None
+    n_before = len(issues)
+    cols = set(df.columns)
+    if "t_s" not in cols:
+        issues.append(SessionIssue(gfile, "t_s", "missing timestamp column"))
+        return None
+    known = {"t_s"}
+    for s in sensors:
+        known |= {f"{s}_{q}{a}" for q in "ga" for a in "xyz"}
+        if s in mags:
+            known |= {f"{s}_m{a}" for a in "xyz"}
+    extra = sorted(cols - known)
+    if extra:
+        heads = sorted({c.rsplit("_", 1)[0] for c in extra})
+        issues.append(SessionIssue(gfile, "columns", f"unknown sensor or column(s): {', '.join(heads)} "
+                                                     f"(not in glove.sensors/magnetometers)"))
+    miss = sorted(known - cols)
+    if miss:
+        issues.append(SessionIssue(gfile, "columns", f"missing column(s): {', '.join(miss[:12])}"
+                                                     + (" …" if len(miss) > 12 else "")))
+    if len(issues) > n_before:
+        return None
+    t = df["t_s"].to_numpy(dtype=np.float64)
+    n = t.shape[0]
+    if n < 2:
+        issues.append(SessionIssue(gfile, "t_s", "fewer than two samples"))
+        return None
+    dt = np.diff(t)
+    if np.any(~np.isfinite(t)):
+        issues.append(SessionIssue(gfile, "t_s", f"timestamps missing at rows {_fmt_runs(_runs(~np.isfinite(t)))}"))
+        return None
+    if np.any(dt < 0):
+        issues.append(SessionIssue(gfile, "t_s", f"timestamps go backwards at rows {_fmt_runs(_runs(np.r_[False, dt < 0]))}"))
+    if np.any(dt == 0):
+        issues.append(SessionIssue(gfile, "t_s", f"duplicated timestamps at rows {_fmt_runs(_runs(np.r_[False, dt == 0]))}"))
+    if len(issues) > n_before:
+        return None
+    rate = 1.0 / float(np.median(dt))
+    if abs(rate - gr) > 0.01 * gr:
+        issues.append(SessionIssue(gfile, "t_s", f"sampled at {rate:.2f} Hz, but the manifest says gyr_rate_hz = {gr}"))
+        return None
+    gaps = np.flatnonzero(dt > 1.5 / gr)
+    if gaps.size:
+        issues.append(SessionIssue(gfile, "t_s", f"gaps in the timestamps after rows {', '.join(map(str, gaps[:5] + 1))}"))
+    s_count = len(sensors)
+    m_count = -(-n // k)
+    gyr = np.empty((s_count, n, 3))
+    acc = np.full((s_count, m_count, 3), np.nan)
+    mag = np.full((s_count, m_count, 3), np.nan)
+    acc_rows = np.zeros(n, bool)
+    acc_rows[::k] = True
+    (fg, cg), (fa, ca), (fm, cm) = conv["gyr"], conv["acc"], conv["mag"]
+    for si, s in enumerate(sensors):
+        for q, out, fac, counts, rows in (("g", gyr, fg, cg, slice(None)), ("a", acc, fa, ca, acc_rows),
+                                         ("m", mag, fm, cm, acc_rows)):
+            if q == "m" and s not in mags:
+                continue
+            raw = df[[f"{s}_{q}{a}" for a in "xyz"]].to_numpy(dtype=np.float64)
+            name = {"g": "gyr", "a": "acc", "m": "mag"}[q]
+            bad = np.any(~np.isfinite(raw[rows]), axis=1)
+            if np.any(bad):
+                row_idx = np.flatnonzero(rows)[bad] if q != "g" else np.flatnonzero(bad)
+                issues.append(SessionIssue(gfile, f"{s}_{q}*", f"NaN run(s) in {name} at rows {_fmt_index_runs(row_idx)}"))
+                continue
+            if q != "g":
+                stray = np.any(np.isfinite(raw[~rows]), axis=1)
+                if np.any(stray):
+                    issues.append(SessionIssue(gfile, f"{s}_{q}*",
+                                               f"{name} values on rows between the {ar} Hz samples (row {np.flatnonzero(~rows)[stray][0]}): wrong rate?"))
+                    continue
+            vals = raw[rows]
+            if counts:
+                if np.any(vals != np.round(vals)) or np.any(np.abs(vals) > 32768):
+                    issues.append(SessionIssue(gfile, f"{s}_{q}*", f"unit mismatch: {name} declared as int16 counts "
+                                                                    f"but holds non-integer or out-of-range values"))
+                    continue
+            out[si] = vals * fac
+        if not np.all(np.isfinite(acc[si])):
+            continue
+        norm = float(np.median(np.linalg.norm(acc[si], axis=1)))
+        if not 0.6 * G <= norm <= 1.4 * G:
+            issues.append(SessionIssue(gfile, f"{s}_a*", f"unit mismatch: median accelerometer norm is {norm:.3g} m/s² "
+                                                          f"after conversion, expected ≈ {G} (check glove.units.acc)"))
+        if np.max(np.abs(gyr[si])) > 40.0:
+            issues.append(SessionIssue(gfile, f"{s}_g*", f"unit mismatch: gyroscope reaches {np.max(np.abs(gyr[si])):.3g} "
+                                                          f"rad/s after conversion — deg/s declared as rad/s? (check glove.units.gyr)"))
+    if len(issues) > n_before:
+        return None
+    has = np.array([s in mags for s in sensors])
+    return GloveData(sensors=tuple(sensors), t_s=t, gyr_rad_s=gyr, acc_m_s2=acc, mag_uT=mag, has_mag=has,
+                     gyr_rate_hz=float(gr), acc_rate_hz=float(ar))
+
+
+def _fmt_runs(runs) -> str:
+    parts = [f"{a}" if a == b else f"{a}–{b}" for a, b in runs[:5]]
+    return ", ".join(parts) + (" …" if len(runs) > 5 else "")
+
+
+def _fmt_index_runs(idx: np.ndarray) -> str:
+    if idx.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(idx) > (np.min(np.diff(idx)) if idx.size > 1 else 1)) + 1
+    groups = np.split(idx, breaks)
+    return _fmt_runs([(int(g[0]), int(g[-1])) for g in groups])
+
+
+def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[Event, ...]:
+    if not isinstance(events, list):
+        issues.append(SessionIssue("session.json", where, "must be a list"))
+        return ()
+    out = []
+    t0 = float(glove.t_s[0]) if glove is not None else -math.inf
+    t1 = float(glove.t_s[-1]) + 1e-9 if glove is not None else math.inf
+    for i, e in enumerate(events):
+        w = f"{where}[{i}]"
+        if not isinstance(e, dict) or not isinstance(e.get("name"), str):
+            issues.append(SessionIssue("session.json", w, "an event needs a name, start_s and end_s"))
+            continue
+        a, b = e.get("start_s"), e.get("end_s")
+        if not isinstance(a, (int, float)) or not isinstance(b, (int, float)) or not a < b:
+            issues.append(SessionIssue("session.json", w, "start_s and end_s must be numbers with start_s < end_s"))
+            continue
+        if a < t0 - 1e-9 or b > t1 + 1.0 / (glove.gyr_rate_hz if glove else 1):
+            issues.append(SessionIssue("session.json", w, f"[{a}, {b}] s lies outside the recording ({t0:.3f}–{t1:.3f} s)"))
+            continue
+        label = e.get("label")
+        if kind == "static_grasps" and e["name"] == "grasp" and label not in GRASPS:
+            issues.append(SessionIssue("session.json", f"{w}.label", f"unknown grasp {label!r}; one of {', '.join(GRASPS)}"))
+            continue
+        trial = e.get("trial")
+        if trial is not None and (not isinstance(trial, int) or isinstance(trial, bool)):
+            issues.append(SessionIssue("session.json", f"{w}.trial", "must be a whole number"))
+            continue
+        out.append(Event(name=e["name"], start_s=float(a), end_s=float(b), label=label, trial=trial))
+    return tuple(out)
