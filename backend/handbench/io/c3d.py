@@ -76,6 +76,6 @@ def write_c3d(path: str | Path, labels: list[str], points_m: np.ndarray, rate_hz
     data[:3] = np.transpose(pts * 1000.0, (2, 1, 0))
     c["data"]["points"] = data
     path = Path(path)
-    tmp = path.with_suffix(".c3d.tmp")
+    tmp = path.with_name(path.stem + ".partial.c3d")  # ezc3d wants the .c3d suffix
     c.write(str(tmp))
     tmp.replace(path)

@@ -418,7 +418,8 @@ def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[
         return ()
     out = []
     t0 = float(glove.t_s[0]) if glove is not None else -math.inf
-    t1 = float(glove.t_s[-1]) + 1e-9 if glove is not None else math.inf
+    # an event may end at the instant after the last sample
+    t1 = float(glove.t_s[-1]) + 1.0 / glove.gyr_rate_hz if glove is not None else math.inf
     for i, e in enumerate(events):
         w = f"{where}[{i}]"
         if not isinstance(e, dict) or not isinstance(e.get("name"), str):
@@ -428,7 +429,7 @@ def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[
         if not isinstance(a, (int, float)) or not isinstance(b, (int, float)) or not a < b:
             issues.append(SessionIssue("session.json", w, "start_s and end_s must be numbers with start_s < end_s"))
             continue
-        if a < t0 - 1e-9 or b > t1 + 1.0 / (glove.gyr_rate_hz if glove else 1):
+        if a < t0 - 1e-6 or b > t1 + 1e-6:
             issues.append(SessionIssue("session.json", w, f"[{a}, {b}] s lies outside the recording ({t0:.3f}–{t1:.3f} s)"))
             continue
         label = e.get("label")
