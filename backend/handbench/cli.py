@@ -67,6 +67,77 @@ def _cmd_broad(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from handbench.simulate.session import simulate_study
+
+    with tqdm(total=args.subjects, desc="simulating subjects", unit="subject", file=sys.stderr,
+              disable=None) as bar:
+        paths = simulate_study(args.out, args.subjects, args.seed, args.protocol, args.format,
+                               workers=args.workers, progress=lambda _name: bar.update(1))
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _gap_stats(points_m) -> tuple[int, int, float]:
+    """Number of marker gaps, how many are longer than 20 frames, fraction of missing samples."""
+    import numpy as np
+
+    miss = np.any(np.isnan(points_m), axis=-1)  # (F, markers)
+    d = np.diff(np.vstack([np.zeros((1, miss.shape[1]), bool), miss, np.zeros((1, miss.shape[1]), bool)]).astype(np.int8), axis=0)
+    starts = np.argwhere(d == 1)
+    ends = np.argwhere(d == -1)
+    lengths = ends[:, 0] - starts[:, 0]
+    return int(lengths.size), int(np.sum(lengths > 20)), float(miss.mean())
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from handbench.io.session import SessionError, load_session
+
+    try:
+        session = load_session(args.session)
+    except SessionError as e:
+        if args.json:
+            print(json.dumps({"valid": False, "errors": [vars(i) for i in e.issues]}, indent=2))
+        else:
+            print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
+            for issue in e.issues:
+                print(f"  - {issue}", file=sys.stderr)
+        return 1
+    recs = []
+    for r in session.recordings:
+        g = r.glove
+        entry = {"id": r.id, "kind": r.kind, "duration_s": round(g.duration_s, 3), "events": len(r.events),
+                 "gyr_rate_hz": g.gyr_rate_hz, "acc_rate_hz": g.acc_rate_hz, "glove": r.glove_file}
+        if r.vicon is not None:
+            n_gaps, n_long, frac = _gap_stats(r.vicon.points_m)
+            entry["vicon"] = {"file": r.vicon_file, "markers": len(r.vicon.labels), "rate_hz": r.vicon.rate_hz,
+                              "frames": int(r.vicon.points_m.shape[0]), "gaps": n_gaps,
+                              "gaps_over_20_frames": n_long, "missing_fraction": round(frac, 4)}
+        recs.append(entry)
+    g0 = session.recordings[0].glove
+    doc = {"valid": True, "subject": session.subject_id, "hand_length_m": session.hand_length_m,
+           "handedness": session.handedness, "sensors": list(g0.sensors),
+           "magnetometers": [s for s, m in zip(g0.sensors, g0.has_mag) if m], "recordings": recs}
+    if args.json:
+        print(json.dumps(doc, indent=2))
+        return 0
+    print(f"session {doc['subject']}: hand length {session.hand_length_m:.3f} m, {session.handedness} hand; "
+          f"{len(doc['sensors'])} sensors ({len(doc['magnetometers'])} with magnetometers: "
+          f"{', '.join(doc['magnetometers'])})")
+    print(f"{'recording':<26} {'kind':<26} {'duration':>9} {'gyro/acc Hz':>12} {'events':>6}  vicon")
+    for e in recs:
+        v = e.get("vicon")
+        vtxt = (f"{v['markers']} markers @ {v['rate_hz']:g} Hz, {v['frames']} frames, {v['gaps']} gaps "
+                f"({v['gaps_over_20_frames']} > 20 frames), {100 * v['missing_fraction']:.1f} % missing") if v else "-"
+        print(f"{e['id']:<26} {e['kind']:<26} {e['duration_s']:8.1f}s {e['gyr_rate_hz']:>5g}/{e['acc_rate_hz']:<6g} "
+              f"{e['events']:>6}  {vtxt}")
+    print("valid")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handbench", description="IMU glove hand-pose workbench")
     parser.add_argument("--version", action="version", version=f"handbench {__version__}")
@@ -80,6 +151,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a parameter of the filter (repeatable), e.g. --set beta=0.12")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=_cmd_broad)
+
+    p = sub.add_parser("simulate", help="write simulated glove + VICON sessions with truth files",
+                       description="Simulate subjects following Kieliba et al.'s protocol and write one "
+                                   "session folder per subject (with truth/ inside).  Deterministic for a seed.")
+    p.add_argument("--subjects", type=int, default=8, help="number of subjects (default 8)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--protocol", choices=["full", "short"], default="full")
+    p.add_argument("--format", choices=["parquet", "csv"], default="parquet", help="glove file format")
+    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("check", help="validate a session (folder or .zip) and summarise it",
+                       description="Validate a session and print its recordings, durations, sensors, "
+                                   "rates and marker gaps; exit 1 with the list of problems if invalid.")
+    p.add_argument("session", metavar="SESSION", help="session folder or .zip")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_check)
     return parser
 
 

@@ -217,11 +217,12 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
 
 def _finish(rec_id, kind, tl: _Timeline, rate_hz, rng, lim) -> RecordingMotion:
     t, a, q, p = tl.sample(rate_hz)
-    a = a + np.radians(tremor(len(t), rate_hz, a.shape[1], rng=rng, amplitude=0.2))
+    # physiological tremor: 0.05° at the joints (≈ 50-100 µm at the fingertips), 10 µm and 0.02°
+    # for the whole hand — peak accelerations of a few tenths of m/s² at 8-12 Hz
+    a = a + np.radians(tremor(len(t), rate_hz, a.shape[1], rng=rng, amplitude=0.05))
     np.clip(a, lim[:, 0], lim[:, 1], out=a)
-    # the hand trembles too (0.1 mm, 0.05°)
-    p = p + 1e-4 * tremor(len(t), rate_hz, 3, rng=rng, amplitude=1.0)
-    q = quat_mul(q, Rotation.from_rotvec(np.radians(tremor(len(t), rate_hz, 3, rng=rng, amplitude=0.05)))
+    p = p + 1e-5 * tremor(len(t), rate_hz, 3, rng=rng, amplitude=1.0)
+    q = quat_mul(q, Rotation.from_rotvec(np.radians(tremor(len(t), rate_hz, 3, rng=rng, amplitude=0.02)))
                  .as_quat(scalar_first=True))
     return RecordingMotion(id=rec_id, kind=kind, t_s=t, q_world_body=q, p_world_body_m=p,
                            joint_angles_rad=a, events=tl.events)

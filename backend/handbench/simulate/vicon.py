@@ -31,7 +31,7 @@ def draw_vicon_setup(rng: np.random.Generator) -> ViconSetup:
 
 def simulate_markers(model: HandModel, mount: np.ndarray, t_s: np.ndarray, angles: np.ndarray,
                      q_world_hand: np.ndarray, p_world_hand: np.ndarray, setup: ViconSetup,
-                     rng: np.random.Generator, *, gap_rate_hz: float = 1 / 15.0
+                     rng: np.random.Generator, *, gap_rate_hz: float = 1 / 60.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Markers in the lab frame (m), ``(F, 40, 3)`` with NaN gaps, their noise-free values, and
     the glove time of each VICON frame."""
@@ -52,9 +52,9 @@ def simulate_markers(model: HandModel, mount: np.ndarray, t_s: np.ndarray, angle
     for mi, name in enumerate(model.marker_names):
         if name == "SU":
             continue  # placed to be always visible
-        rate = gap_rate_hz * (2.5 if name.startswith(("T_", "R_", "L_")) else 1.0)
+        rate = gap_rate_hz * (2.0 if name.startswith(("T_", "R_", "L_")) else 1.0)
         for _ in range(rng.poisson(rate * duration)):
-            length = int(rng.integers(2, 20) if rng.random() < 0.6 else rng.integers(21, 80))
+            length = int(rng.integers(2, 20) if rng.random() < 0.7 else rng.integers(21, 80))
             start = int(rng.integers(0, max(1, n_frames - length)))
             noisy[start:start + length, mi] = np.nan
     return noisy, truth, tg
