@@ -74,6 +74,9 @@ class _Timeline:
     def hold(self, dur, angles, q=None, p=None, event=None, **extra):
         q = self.q_rest if q is None else q
         p = self.p_rest if p is None else p
+        if self.kt and self.kt[-1] == self.t and not (
+                np.allclose(self.ka[-1], angles) and np.allclose(self.kq[-1], q) and np.allclose(self.kp[-1], p)):
+            raise RuntimeError(f"timeline jumps at {self.t:.3f} s: a move() is missing before this hold")
         for tt in (self.t, self.t + dur):
             self.kt.append(tt)
             self.ka.append(angles)
@@ -280,6 +283,7 @@ def _magnetometer_calibration(counts, rng, rate_hz) -> RecordingMotion:
         tl.move(2.0)
         tl.hold(0.0, np.zeros(20), q=q, p=p0 + rng.normal(0, 0.05, 3))
     tl.events.append({"name": "rotations", "start_s": round(start, 4), "end_s": round(tl.t, 4)})
+    tl.move(2.0)
     tl.hold(1.0, np.zeros(20))
     t, _, q, p = tl.sample(rate_hz)
     return RecordingMotion(id="magnetometer_calibration", kind="magnetometer_calibration", t_s=t,
