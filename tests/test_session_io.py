@@ -213,3 +213,28 @@ def test_garbage_c3d_is_an_error_not_a_crash(tmp_path):
     bad.write_bytes(b"\x02\x50" + bytes(range(256)) * 20)
     with pytest.raises(ValueError, match="bad.c3d: (not a readable C3D file|truncated)"):
         read_c3d(bad)
+
+
+def test_si_units_are_accepted(tmp_path):
+    """A session exported in physical units (rad/s, g, nT) instead of counts."""
+    root = tmp_path / "si"
+    (root / "glove").mkdir(parents=True)
+    n = 200
+    t = np.arange(n) / 200.0
+    gyr = np.full((3, n, 3), 0.01)
+    acc = np.tile([0.0, 0.0, 1.0], (3, n // 2, 1))  # in g
+    mag = np.tile([20000.0, 0.0, -45000.0], (3, n // 2, 1))  # in nT
+    write_glove_table(root / "glove/r.csv", t, SENSORS, MAGS, gyr, acc, mag, 2)
+    write_manifest(root / "session.json", {
+        "format": "handbench-session", "version": 1,
+        "subject": {"id": "SI", "hand_length_m": 0.2, "handedness": "right"},
+        "glove": {"sensors": SENSORS, "magnetometers": MAGS, "gyr_rate_hz": 200, "acc_rate_hz": 100,
+                  "units": {"gyr": {"unit": "rad/s"}, "acc": {"unit": "g"}, "mag": {"unit": "nT"}}},
+        "recordings": [{"id": "r", "kind": "repeatability_flat", "glove": "glove/r.csv", "events": []}]})
+    g = load_session(root).recording("r").glove
+    np.testing.assert_allclose(g.acc_m_s2[:, :, 2], 9.80665)
+    np.testing.assert_allclose(g.mag_uT[0, 0], [20.0, 0.0, -45.0])
+    np.testing.assert_allclose(g.gyr_rad_s, 0.01)
+    # the same numbers declared as m/s^2 are a unit mismatch
+    edit_manifest(root, lambda d: d["glove"]["units"].update(acc={"unit": "m/s^2"}))
+    assert "median accelerometer norm is 1 m/s²" in issues_of(root)

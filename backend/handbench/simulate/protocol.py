@@ -127,24 +127,16 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     flat = pose("flat", 0.5)
     tl.hold(counts.anat_hold_s, flat, event="flat_hand")
     tl.move(1.5)
-    tl.hold(counts.anat_hold_s, pose("thumb_on_table", 0.5), q=tilt((0.0, -80.0, 0.0)), event="thumb_on_table")
+    # thumb on the table: the hand turned so that the thumb's distal phalanx lies like the flat
+    # hand did (nail up, long axis horizontal): gravity then gives its x axis (eq. 4)
+    thumb = pose("thumb_on_table", 0.5)
+    q_h_tdst = model.forward_kinematics(thumb)[0][model.segment_names.index("T_DST")]
+    tl.hold(counts.anat_hold_s, thumb, q=quat_mul(q_flat, q_h_tdst * [1, -1, -1, -1]), event="thumb_on_table")
     tl.move(1.5)
     tl.hold(1.0, flat)
-    t_ip = tl.t
-    for _ in range(counts.flexion_reps):
-        tl.move(0.7)
-        tl.hold(0.2, pose("thumb_ip_flexed", 1.0))
-        tl.move(0.7)
-        tl.hold(0.2, flat)
-    tl.events.append({"name": "thumb_ip_flexion", "start_s": round(t_ip, 4), "end_s": round(tl.t, 4)})
+    _flexions(tl, pose("thumb_ip_flexed", 1.0), flat, counts.flexion_reps, 0.7, "thumb_ip_flexion")
     tl.hold(1.5, flat)
-    t_mcp = tl.t
-    for _ in range(counts.flexion_reps):
-        tl.move(0.8)
-        tl.hold(0.2, pose("mcp_flexed", 1.0))
-        tl.move(0.8)
-        tl.hold(0.2, flat)
-    tl.events.append({"name": "mcp_flexion", "start_s": round(t_mcp, 4), "end_s": round(tl.t, 4)})
+    _flexions(tl, pose("mcp_flexed", 1.0), flat, counts.flexion_reps, 0.8, "mcp_flexion")
     tl.hold(1.5, flat)
     t8 = tl.t
     tl.hold(5.0, flat, event="eight_shape")
@@ -216,6 +208,17 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     m.has_vicon = True
     out.append(m)
     return out
+
+
+def _flexions(tl: _Timeline, flexed, flat, reps: int, move_s: float, event: str) -> None:
+    """``reps`` flexion/extension movements between ``flat`` and ``flexed`` as one event."""
+    t0 = tl.t
+    for _ in range(reps):
+        tl.move(move_s)
+        tl.hold(0.2, flexed)
+        tl.move(move_s)
+        tl.hold(0.2, flat)
+    tl.events.append({"name": event, "start_s": round(t0, 4), "end_s": round(tl.t, 4)})
 
 
 def _finish(rec_id, kind, tl: _Timeline, rate_hz, rng, lim) -> RecordingMotion:
