@@ -113,9 +113,20 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     q_flat = Rotation.from_matrix(r_flat).as_quat(scalar_first=True)
     p_table = np.array([0.3, 0.1, 0.75])
 
-    def pose(name, spread=2.0):
+    flexion = np.array([j.axis == "z" for j in model.joints])
+    thumb = np.array([j.name.startswith("T_") for j in model.joints])
+
+    def pose(name, spread=2.0, pressed=None):
+        """A posture with the subject's style and a per-repetition variation.  ``pressed``
+        marks flexion DoFs held straight against the table (the flat hand, the thumb on the
+        table): they keep only ±0.3° of variation."""
         a = posture(name) + np.radians(style_deg + rng.normal(0.0, spread, size=20))
+        if pressed is not None:
+            a[pressed] = posture(name)[pressed] + np.radians(rng.normal(0.0, 0.3, size=int(pressed.sum())))
         return np.clip(a, lim[:, 0], lim[:, 1])
+
+    on_table = flexion & ~thumb  # hand flat: finger flexion straight, abduction free
+    thumb_on_table = flexion & thumb & np.array([j.name in ("T_MCP", "T_IP") for j in model.joints])
 
     def tilt(rv_deg):  # hand turned by a rotation vector given in the hand frame
         return quat_mul(q_flat, _rot(rv_deg))
@@ -124,19 +135,26 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
 
     # --- anatomical calibration: flat, thumb on table, thumb IP flexions, MCP flexions, eight shape
     tl = _Timeline(q_flat, p_table)
-    flat = pose("flat", 0.5)
+    flat = pose("flat", 0.5, pressed=on_table)
     tl.hold(counts.anat_hold_s, flat, event="flat_hand")
     tl.move(1.5)
     # thumb on the table: the hand turned so that the thumb's distal phalanx lies like the flat
     # hand did (nail up, long axis horizontal): gravity then gives its x axis (eq. 4)
-    thumb = pose("thumb_on_table", 0.5)
-    q_h_tdst = model.forward_kinematics(thumb)[0][model.segment_names.index("T_DST")]
-    tl.hold(counts.anat_hold_s, thumb, q=quat_mul(q_flat, q_h_tdst * [1, -1, -1, -1]), event="thumb_on_table")
+    th_pose = pose("thumb_on_table", 0.5, pressed=thumb_on_table)
+    q_h_tdst = model.forward_kinematics(th_pose)[0][model.segment_names.index("T_DST")]
+    tl.hold(counts.anat_hold_s, th_pose, q=quat_mul(q_flat, q_h_tdst * [1, -1, -1, -1]), event="thumb_on_table")
     tl.move(1.5)
     tl.hold(1.0, flat)
-    _flexions(tl, pose("thumb_ip_flexed", 1.0), flat, counts.flexion_reps, 0.7, "thumb_ip_flexion")
+    # flexions about one joint only (the rest stays as it lies): IP of the thumb, MCP of the fingers
+    ip_flexed = flat.copy()
+    ip_flexed[model.joint_index("T_IP")] = posture("thumb_ip_flexed")[model.joint_index("T_IP")] + np.radians(rng.normal(0, 3))
+    _flexions(tl, ip_flexed, flat, counts.flexion_reps, 0.7, "thumb_ip_flexion")
     tl.hold(1.5, flat)
-    _flexions(tl, pose("mcp_flexed", 1.0), flat, counts.flexion_reps, 0.8, "mcp_flexion")
+    mcp_flexed = flat.copy()
+    for f in "IMRL":
+        j = model.joint_index(f"{f}_MCP_flex")
+        mcp_flexed[j] = posture("mcp_flexed")[j] + np.radians(rng.normal(0, 5))
+    _flexions(tl, mcp_flexed, flat, counts.flexion_reps, 0.8, "mcp_flexion")
     tl.hold(1.5, flat)
     t8 = tl.t
     tl.hold(5.0, flat, event="eight_shape")
