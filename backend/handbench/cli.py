@@ -138,6 +138,57 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from handbench.calibration import calibrate_session, save_calibration
+    from handbench.calibration.session import to_dict
+    from handbench.io.session import SessionError, load_session
+
+    try:
+        session = load_session(args.session)
+    except SessionError as e:
+        print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
+        for issue in e.issues:
+            print(f"  - {issue}", file=sys.stderr)
+        return 1
+    n_steps = 2 * len(session.recordings[0].glove.sensors) + 1
+    with tqdm(total=n_steps, desc="calibrating", unit="step", file=sys.stderr, disable=None) as bar:
+        cal = calibrate_session(session, progress=lambda _s: bar.update(1))
+    stored = None
+    if Path(args.session).is_dir():
+        stored = save_calibration(cal, args.session)
+    if args.json:
+        doc = to_dict(cal)
+        doc["stored"] = str(stored) if stored else None
+        for m in doc["magnetometer"].values():  # the figure samples are not parameters
+            m.pop("sample_raw"), m.pop("sample_cal")
+        print(json.dumps(doc, indent=1))
+        return 0
+    print(f"calibration of session {session.subject_id}" + (f" (stored in {stored})" if stored else
+                                                           " (a .zip: not stored)"))
+    print(f"{'sensor':<7} {'statics':>7} {'acc scale (K-1, %)':>22} {'acc bias (m/s²)':>24} {'|a|-g rms':>10} "
+          f"{'gyr scale (K-1, %)':>22} {'gyr bias (°/s)':>22} {'grav. rms':>10}")
+    for s in cal.sensors:
+        c = cal.inertial[s]
+        fmt3 = lambda v, f: " ".join(f"{x:{f}}" for x in v)  # noqa: E731
+        print(f"{s:<7} {c.n_static:>7} {fmt3(100 * (c.acc_K - 1), '+6.3f'):>22} {fmt3(c.acc_bias_m_s2, '+7.4f'):>24} "
+              f"{c.acc_norm_rms_after_m_s2:9.4f}  {fmt3(100 * (c.gyr_K - 1), '+6.3f'):>22} "
+              f"{fmt3(__import__('numpy').degrees(c.gyr_bias_rad_s), '+6.3f'):>22} {c.gyr_gravity_rms_after_deg:8.3f}°")
+    print(f"\n{'magnetometer':<13} {'hard iron':>28} {'|B|':>8} {'spread before':>14} {'after':>7}")
+    for s, m in cal.magnetometer.items():
+        print(f"{s:<13} {' '.join(f'{x:+8.2f}' for x in m.hard_iron):>28} {m.field_norm:8.2f} "
+              f"{100 * m.norm_spread_before:13.2f}% {100 * m.norm_spread_after:6.2f}%")
+    print(f"\n{'anatomical':<11} {'∠(x,z)-90°':>10}  z axis from")
+    for i, s in enumerate(cal.sensors):
+        print(f"{s:<11} {cal.anatomical.z_orthogonality_deg[i]:9.2f}°  {cal.anatomical.z_source[i]}")
+    for w in cal.warnings:
+        print(f"warning: {w}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handbench", description="IMU glove hand-pose workbench")
     parser.add_argument("--version", action="version", version=f"handbench {__version__}")
@@ -169,6 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("session", metavar="SESSION", help="session folder or .zip")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("calibrate", help="fit the session's sensor, magnetometer and anatomical calibration",
+                       description="Fit the calibration from the session's calibration recordings, store it as "
+                                   "calibration.json in the session folder and print the parameters and their "
+                                   "quality figures.")
+    p.add_argument("session", metavar="SESSION", help="session folder (or .zip: printed, not stored)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_calibrate)
     return parser
 
 

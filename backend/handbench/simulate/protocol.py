@@ -44,7 +44,7 @@ PROTOCOLS = {
     # paper: 40-50 attitudes, 10 cycles of 5 s holds, 10 grasps × 5 repetitions of 5 s with 5 s
     # flat between, 10 pointing trials
     "full": ProtocolCounts(45, 10.0, 60.0, 10, 5, 10, 3, (3.0, 4.0), 5.0, 5.0, 1.5, 5.0, 4.0),
-    "short": ProtocolCounts(12, 4.0, 16.0, 2, 1, 2, 2, (2.0, 2.5), 2.0, 1.5, 1.0, 3.0, 2.5),
+    "short": ProtocolCounts(12, 4.0, 16.0, 2, 1, 2, 2, (3.0, 3.5), 2.0, 1.5, 1.0, 3.0, 2.5),
 }
 
 

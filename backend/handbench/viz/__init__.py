@@ -1,0 +1,2 @@
+"""Figures as plotly figure data (plain dicts: ``{"data": [...], "layout": {...}}``).  They take
+finished results and never compute a metric."""
