@@ -206,3 +206,32 @@ def test_cli_calibrate_stores_and_prints(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["format"] == "handbench-calibration" and len(doc["inertial"]) == 18
     assert main(["calibrate", str(tmp_path / "nothing")]) == 1
+
+
+def test_savitzky_golay_keeps_quartics_and_checks_windows():
+    from handbench.calibration.smoothing import SmoothingParams, smooth
+
+    t = np.linspace(-1, 1, 200)
+    quartic = np.stack([1 + t - 2 * t**2 + 0.5 * t**3 + 3 * t**4] * 3, axis=-1)
+    noisy = quartic + np.random.default_rng(1).normal(0, 0.1, quartic.shape)
+    np.testing.assert_allclose(smooth(quartic, 15, 4), quartic, atol=1e-10)  # order 4 is exact on a quartic
+    assert np.std(smooth(noisy, 31, 4) - quartic) < 0.5 * np.std(noisy - quartic)
+    with pytest.raises(ValueError, match="acc_window must be an odd whole number"):
+        SmoothingParams(acc_window=14)
+    with pytest.raises(ValueError, match="gyr_window"):
+        SmoothingParams(gyr_window=3)
+
+
+def test_pipeline_reuses_a_stored_calibration(tmp_path):
+    from handbench.pipeline import calibrated_glove, session_calibration
+
+    root = tmp_path / "S01"
+    shutil.copytree(ROOT / "sample_data" / "simulated" / "S01", root)
+    s = load_session(root)
+    first = session_calibration(s)
+    stamp = (root / "calibration.json").stat().st_mtime_ns
+    again = session_calibration(load_session(root))
+    assert (root / "calibration.json").stat().st_mtime_ns == stamp  # read, not refitted
+    np.testing.assert_array_equal(again.anatomical.R_segment_sensor, first.anatomical.R_segment_sensor)
+    g = calibrated_glove(s, "circular_pointing", again)
+    assert g.gyr_rad_s.shape == s.recording("circular_pointing").glove.gyr_rad_s.shape

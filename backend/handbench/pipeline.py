@@ -1,6 +1,7 @@
 """The one module that chains handbench's steps; CLI and (later) the service call only this.
 
-For now: the BROAD benchmark, one filter over many trials.
+So far: the BROAD benchmark (one filter over many trials) and a session's calibration — fitted
+once, stored beside the session, and applied to every recording before the filters.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from handbench.benchmarks.broad import broad_errors, broad_initial_state
 from handbench.filters import FILTERS, make_params
 from handbench.io.broad import read_broad
 
-__all__ = ["BroadTrialResult", "run_broad"]
+__all__ = ["BroadTrialResult", "run_broad", "session_calibration", "calibrated_glove"]
 
 
 @dataclass(frozen=True)
@@ -50,3 +51,39 @@ def run_broad(paths: Sequence[str | Path], filter_name: str, overrides: dict[str
         "trials": [asdict(r) for r in results],
         "mean_total_rmse_deg": mean_total,
     }
+
+
+def session_calibration(session, *, refit: bool = False, progress=None):
+    """The session's calibration: read from ``calibration.json`` when it was fitted from these very
+    calibration recordings (same input hash), otherwise fitted and stored (folders only)."""
+    from handbench.calibration import calibrate_session, load_calibration, save_calibration
+    from handbench.calibration.session import FILE, _hash_recordings
+
+    root = Path(session.root)
+    if not refit and (root / FILE).is_file():
+        try:
+            cal = load_calibration(root)
+        except (ValueError, KeyError, TypeError):
+            cal = None  # unreadable or from another version: fit again
+        if cal is not None:
+            recs = [session.recording(r) for r in cal.provenance.get("recordings", []) if _has(session, r)]
+            if len(recs) == 3 and _hash_recordings(recs) == cal.provenance.get("input_sha256"):
+                return cal
+    cal = calibrate_session(session, progress=progress)
+    if root.is_dir():
+        save_calibration(cal, root)
+    return cal
+
+
+def _has(session, rec_id: str) -> bool:
+    try:
+        session.recording(rec_id)
+        return True
+    except KeyError:
+        return False
+
+
+def calibrated_glove(session, recording_id: str, calibration=None):
+    """One recording's glove data smoothed, calibrated and in segment frames — what the filters get."""
+    cal = calibration or session_calibration(session)
+    return cal.apply(session.recording(recording_id).glove)
