@@ -189,6 +189,64 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def parse_dotted_overrides(items: Sequence[str], filters: Sequence[str]) -> dict[str, dict[str, object]]:
+    """``["madgwick.beta=0.05", ...]`` → ``{"madgwick": {"beta": 0.05}}``."""
+    out: dict[str, dict[str, object]] = {}
+    for item in items:
+        name, dot, rest = item.partition(".")
+        if not dot or "=" not in rest:
+            raise ValueError(f"--set expects FILTER.NAME=VALUE (e.g. madgwick.beta=0.05), got {item!r}")
+        if name not in FILTERS:
+            raise ValueError(f"--set {item}: unknown filter {name!r}; choose one of {', '.join(FILTERS)}")
+        if name not in filters:
+            raise ValueError(f"--set {item}: {name} is not among --filters ({', '.join(filters)})")
+        out.setdefault(name, {}).update(parse_overrides(name, [rest]))
+    return out
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from handbench.io.session import SessionError
+    from handbench.pipeline import TABLE_II_FIELDS, Evaluator
+
+    filters = args.filters or ["ekf", "gncf", "madgwick"]
+    overrides = parse_dotted_overrides(args.set or [], filters)
+    with tqdm(total=1 + len(filters), desc="evaluating", unit="step", file=sys.stderr, disable=None) as bar:
+        try:
+            ev = Evaluator(args.session, method=args.method)
+        except SessionError as e:
+            bar.close()
+            print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
+            for issue in e.issues:
+                print(f"  - {issue}", file=sys.stderr)
+            return 1
+        bar.update(1)
+        ev._progress = lambda _n: bar.update(1)
+        result = ev.evaluate(filters, overrides, traces=args.json is not None)
+    if args.json:
+        out = Path(args.json)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(result), encoding="utf-8")
+        tmp.replace(out)
+    labels = {"repeat_flat_range_deg": "repeatability flat, range (°)", "repeat_flat_sd_deg": "repeatability flat, SD (°)",
+              "repeat_clenched_range_deg": "repeatability clenched, range (°)",
+              "repeat_clenched_sd_deg": "repeatability clenched, SD (°)", "static_dof_error_deg": "static DoF error (°)",
+              "static_pose_error_deg": "static pose error (°)", "pointing_rmse_deg": "pointing RMSE, index MCP (°)",
+              "cpu_time_s": "CPU time per repeatability trial (s)"}
+    print(f"session {result['session']} — joint angles: {result['method']}")
+    print(f"{'':<40}" + "".join(f"{a:>12}" for a in filters))
+    for k in TABLE_II_FIELDS:
+        print(f"{labels[k]:<40}" + "".join(f"{result['algorithms'][a]['table_ii'][k]:12.3f}" for a in filters))
+    for rid, c in result["sync"].items():
+        print(f"sync {rid}: VICON starts {c['offset_s']:.4f} s into the glove recording, clock drift {1e6 * c['drift']:+.0f} ppm")
+    if args.json:
+        print(f"written: {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handbench", description="IMU glove hand-pose workbench")
     parser.add_argument("--version", action="version", version=f"handbench {__version__}")
@@ -228,6 +286,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("session", metavar="SESSION", help="session folder (or .zip: printed, not stored)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_calibrate)
+
+    p = sub.add_parser("evaluate", help="run the filters over a session and compute the paper's metrics",
+                       description="Calibrate (or reuse the stored calibration), run the filters, compute joint "
+                                   "angles, the optical reference, the synchronisation and every Table II metric.")
+    p.add_argument("session", metavar="SESSION", help="session folder or .zip")
+    p.add_argument("--filters", nargs="+", choices=sorted(FILTERS), metavar="FILTER",
+                   help="filters to evaluate (default: ekf gncf madgwick)")
+    p.add_argument("--set", action="append", metavar="FILTER.NAME=VALUE",
+                   help="override a gain, e.g. --set madgwick.beta=0.05 (repeatable)")
+    p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical",
+                   help="IMU joint angles: anatomical decomposition (default) or the paper's roll differences")
+    p.add_argument("--json", metavar="OUT", help="write every metric, the angle traces and the provenance to OUT")
+    p.set_defaults(func=_cmd_evaluate)
     return parser
 
 

@@ -87,3 +87,295 @@ def calibrated_glove(session, recording_id: str, calibration=None):
     """One recording's glove data smoothed, calibrated and in segment frames — what the filters get."""
     cal = calibration or session_calibration(session)
     return cal.apply(session.recording(recording_id).glove)
+
+
+# ---------------------------------------------------------------------------------------------
+# Evaluation of a session (paper §II.E–III): filters → joint angles → optical reference → metrics
+# ---------------------------------------------------------------------------------------------
+
+ALGORITHMS = ("ekf", "gncf", "madgwick")
+#: the rows of the paper's Table II, per algorithm
+TABLE_II_FIELDS = ("repeat_flat_range_deg", "repeat_flat_sd_deg", "repeat_clenched_range_deg",
+                   "repeat_clenched_sd_deg", "static_dof_error_deg", "static_pose_error_deg",
+                   "pointing_rmse_deg", "cpu_time_s")
+_CUTOFF_HZ = {"static_grasps": 1.5, "circular_pointing": 3.0}  # paper §II.B.2
+_SYNC_FILTER = "madgwick"  # the synchronisation uses one fixed reference: Madgwick at the paper's gains
+_DRIFT_MIN_S = 180.0  # shortest VICON recording on which the clock drift is measured
+
+
+def _finger_flexion_dofs(joint_names):
+    return [j for j in joint_names if j[0] in "IMRL" and not j.endswith("_abd")]
+
+
+class Evaluator:
+    """Evaluates one session and keeps every intermediate result, so that changing one filter's
+    gains recomputes only that filter's orientations, angles and metrics.
+
+    ``method``: ``"anatomical"`` (relative-rotation decomposition) or ``"paper"`` (difference of
+    roll angles) for the IMU joint angles."""
+
+    def __init__(self, session_path: str | Path, *, method: str = "anatomical", progress=None):
+        import numpy as np  # noqa: F401  (keeps module import light for the CLI)
+
+        from handbench.io.session import load_session
+        from handbench.model.hand import load_hand_model
+
+        if method not in ("anatomical", "paper"):
+            raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
+        self.method = method
+        self.session = load_session(session_path)
+        self.model = load_hand_model(self.session.hand_length_m)
+        self.calibration = session_calibration(self.session, progress=progress)
+        self._progress = progress
+        self._glove: dict = {}
+        self._orient: dict = {}
+        self._angles: dict = {}
+        self._optical: dict = {}
+        self._offset: dict = {}
+        self._baseline = None
+
+    # ---- cached steps -------------------------------------------------------------------
+    def glove(self, rec_id: str):
+        if rec_id not in self._glove:
+            self._glove[rec_id] = calibrated_glove(self.session, rec_id, self.calibration)
+        return self._glove[rec_id]
+
+    def orientations(self, filter_name: str, params, rec_id: str):
+        """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording."""
+        import time
+
+        from handbench.kinematics.joints import aligned_initial_orientations
+
+        key = (filter_name, params, rec_id)
+        if key not in self._orient:
+            g = self.glove(rec_id)
+            fn = FILTERS[filter_name][1]
+            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], g.sensors.index("H_IM"))
+            fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
+               acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compiled already: not timed
+            t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
+            out = fn(g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
+                     params=params, q0=q0)
+            self._orient[key] = (out.quat_wxyz, time.thread_time() - t0)
+        return self._orient[key]
+
+    def prefetch(self, jobs) -> None:
+        """Run ``(filter, params, recording)`` orientation jobs on two threads (the compiled
+        kernels release the GIL); results land in the cache."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        todo = [j for j in jobs if j not in self._orient]
+        for rid in {j[2] for j in todo}:
+            self.glove(rid)  # calibrate each recording once, before the threads start
+        with ThreadPoolExecutor(max_workers=2) as ex:
+            list(ex.map(lambda j: self.orientations(*j), todo))
+
+    def imu_angles(self, filter_name: str, params, rec_id: str):
+        from handbench.kinematics.joints import imu_joint_angles
+
+        key = (filter_name, params, rec_id)
+        if key not in self._angles:
+            q, _ = self.orientations(filter_name, params, rec_id)
+            self._angles[key] = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method)
+        return self._angles[key]
+
+    def optical(self, rec_id: str):
+        """``(t_vicon_s, angles (F, 16) raw, visible (F, 16) bool)`` with the paper's preprocessing."""
+        import numpy as np
+
+        from handbench.optical.angles import OPTICAL_DOFS, optical_joint_angles
+        from handbench.optical.markers import fill_gaps, lowpass
+
+        if rec_id not in self._optical:
+            rec = self.session.recording(rec_id)
+            if rec.vicon is None:
+                raise ValueError(f"recording {rec_id} has no VICON data")
+            v = rec.vicon
+            filled = fill_gaps(v.points_m)
+            pts = lowpass(filled, v.rate_hz, _CUTOFF_HZ.get(rec.kind, 3.0))
+            ang = optical_joint_angles(pts, v.labels)
+            lab = {n: i for i, n in enumerate(v.labels)}
+            seen = ~np.isnan(filled[..., 0])
+            vis = np.zeros_like(ang, dtype=bool)
+            for j, dof in enumerate(OPTICAL_DOFS):  # a finger's DoFs need its and its hand unit's markers
+                f = dof[0]
+                hand = "H_IM" if f in "IM" else "H_RL"
+                names = [f"{hand}_{i}" for i in (1, 2, 3)] + [f"{f}_{s}_{i}" for s in ("PRX", "INT", "DST") for i in (1, 2)]
+                vis[:, j] = np.all(seen[:, [lab[n] for n in names]], axis=1)
+            ang[~vis] = np.nan
+            t = np.arange(ang.shape[0]) / v.rate_hz
+            self._optical[rec_id] = (t, ang, vis)
+        return self._optical[rec_id]
+
+    def clock(self, rec_id: str) -> tuple[float, float]:
+        """``(offset, drift)`` of the recording's VICON clock: frame ``j`` lies at glove time
+        ``offset + j / (rate (1 + drift))``, found by cross-correlating the finger flexion angles of
+        the glove (Madgwick, paper gains) and of VICON.  The drift is measured on the longest VICON
+        recording (one clock) and used for all — when that recording lasts at least
+        ``_DRIFT_MIN_S``: on a shorter one the lag noise (a few ms) would swamp it, and it is taken
+        as zero."""
+        from handbench.metrics.sync import estimate_clock
+        from handbench.optical.angles import OPTICAL_DOFS
+
+        if rec_id not in self._offset:
+            names = self.model.joint_names
+            dofs = [d for d in OPTICAL_DOFS if not d.endswith("_abd")]
+
+            def signals(rid):
+                imu = self.imu_angles(_SYNC_FILTER, make_params(_SYNC_FILTER), rid)[:, [names.index(d) for d in dofs]]
+                t_v, ang, _ = self.optical(rid)
+                return imu, self.glove(rid).t_s, ang[:, [OPTICAL_DOFS.index(d) for d in dofs]], 1.0 / (t_v[1] - t_v[0])
+
+            longest = max((r for r in self.session.recordings if r.vicon is not None),
+                          key=lambda r: r.vicon.points_m.shape[0])
+            if longest.id not in self._offset:
+                long_enough = longest.vicon.points_m.shape[0] / longest.vicon.rate_hz >= _DRIFT_MIN_S
+                self._offset[longest.id] = estimate_clock(*signals(longest.id), drift=None if long_enough else 0.0)
+            if rec_id != longest.id:
+                self._offset[rec_id] = estimate_clock(*signals(rec_id), drift=self._offset[longest.id][1])
+        return self._offset[rec_id]
+
+    def vicon_glove_times(self, rec_id: str):
+        t_v, _, _ = self.optical(rec_id)
+        off, drift = self.clock(rec_id)
+        return off + t_v / (1.0 + drift)
+
+    def optical_on_glove_time(self, rec_id: str):
+        """Optical angles with the flat-hand baseline removed, and their glove times."""
+        _, ang, vis = self.optical(rec_id)
+        return self.vicon_glove_times(rec_id), ang - self.baseline(), vis
+
+    def baseline(self):
+        """Optical angles of the flat hand (the static-grasp recording's flat phases): zero."""
+        import numpy as np
+
+        from handbench.metrics.paper import phase_means
+
+        if self._baseline is None:
+            recs = self.session.by_kind("static_grasps")
+            if not recs:
+                raise ValueError("the session has no static_grasps recording: no flat-hand optical baseline")
+            rec = recs[0]
+            _, ang, _ = self.optical(rec.id)
+            t = self.vicon_glove_times(rec.id)
+            phases = [(e.start_s, e.end_s) for e in rec.events if e.name == "flat"]
+            per = phase_means(t, ang, phases)
+            ok = np.isfinite(per)
+            n = ok.sum(axis=0)
+            self._baseline = np.where(n > 0, np.where(ok, per, 0).sum(axis=0) / np.maximum(n, 1), 0.0)
+        return self._baseline
+
+    # ---- metrics -----------------------------------------------------------------------------
+    def metrics(self, filter_name: str, params) -> dict:
+        """Table II values (degrees, seconds) and the per-DoF / per-trial detail for one filter."""
+        import numpy as np
+
+        from handbench.metrics.paper import PAPER_EXCLUDED_GRASPS, phase_means, repeatability, rmse, static_errors
+        from handbench.optical.angles import OPTICAL_DOFS
+
+        names = self.model.joint_names
+        flex_all = [j for j in names if not j.endswith("_abd")]
+        out: dict = {}
+        cpu = []
+        for kind, phase, key in (("repeatability_flat", "flat", "repeat_flat"),
+                                 ("repeatability_clenched", "clenched", "repeat_clenched")):
+            rec = self.session.by_kind(kind)[0]
+            ang = self.imu_angles(filter_name, params, rec.id)[:, [names.index(j) for j in flex_all]]
+            per = phase_means(self.glove(rec.id).t_s, ang, [(e.start_s, e.end_s) for e in rec.events if e.name == phase])
+            r, s, r_dof, s_dof = repeatability(np.degrees(per))
+            out[f"{key}_range_deg"], out[f"{key}_sd_deg"] = r, s
+            out[f"{key}_per_dof"] = {"dofs": flex_all, "range_deg": r_dof.tolist(), "sd_deg": s_dof.tolist()}
+            cpu.append(self.orientations(filter_name, params, rec.id)[1])
+        out["cpu_time_s"] = float(np.mean(cpu))
+        # static accuracy: the fingers' flexion DoFs (thumb not analysed, as in the paper)
+        rec = self.session.by_kind("static_grasps")[0]
+        dofs = _finger_flexion_dofs(OPTICAL_DOFS)
+        imu = self.imu_angles(filter_name, params, rec.id)[:, [names.index(d) for d in dofs]]
+        t_o, opt, _ = self.optical_on_glove_time(rec.id)
+        opt = opt[:, [OPTICAL_DOFS.index(d) for d in dofs]]
+        trials = [e for e in rec.events if e.name == "grasp" and e.label not in PAPER_EXCLUDED_GRASPS]
+        phases = [(e.start_s, e.end_s) for e in trials]
+        err, pose = static_errors(phase_means(t_o, opt, phases), phase_means(self.glove(rec.id).t_s, imu, phases))
+        err = np.degrees(err)
+        pose = np.degrees(pose)
+        out["static_dof_error_deg"] = float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
+        out["static_pose_error_deg"] = float(np.nanmean(pose)) if np.isfinite(pose).any() else float("nan")
+        with np.errstate(invalid="ignore"):
+            col_ok = np.isfinite(err).sum(axis=0)
+            per_dof = np.where(col_ok > 0, np.nansum(err, axis=0) / np.maximum(col_ok, 1), np.nan)
+        out["static_per_dof"] = {"dofs": dofs, "error_deg": per_dof.tolist()}
+        out["static_per_grasp"] = [{"label": e.label, "trial": e.trial, "pose_error_deg": p,
+                                    "dof_error_deg": row.tolist()} for e, p, row in zip(trials, pose.tolist(), err)]
+        # dynamic accuracy: index MCP flexion during the pointing trials
+        rec = self.session.by_kind("circular_pointing")[0]
+        t_o, opt, _ = self.optical_on_glove_time(rec.id)
+        j_imu = names.index("I_MCP_flex")
+        imu = self.imu_angles(filter_name, params, rec.id)[:, j_imu]
+        imu_on_opt = np.interp(t_o, self.glove(rec.id).t_s, imu, left=np.nan, right=np.nan)
+        opt_i = opt[:, OPTICAL_DOFS.index("I_MCP_flex")]
+        per_trial = []
+        for e in rec.events:
+            if e.name == "trial":
+                sel = (t_o >= e.start_s) & (t_o <= e.end_s)
+                per_trial.append(np.degrees(rmse(imu_on_opt[sel], opt_i[sel])))
+        out["pointing_rmse_deg"] = float(np.mean(per_trial))
+        out["pointing_rmse_per_trial_deg"] = per_trial
+        return out
+
+    def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
+        """IMU and optical joint angles (deg) of one recording on a common glove-time grid."""
+        import numpy as np
+
+        from handbench.optical.angles import OPTICAL_DOFS
+
+        g = self.glove(rec_id)
+        t = np.arange(g.t_s[0], g.t_s[-1], 1.0 / rate_hz)
+        imu = self.imu_angles(filter_name, params, rec_id)
+        doc = {"t_s": t.tolist(), "dofs": list(self.model.joint_names),
+               "imu_deg": np.degrees(np.column_stack([np.interp(t, g.t_s, imu[:, j]) for j in range(imu.shape[1])])).tolist()}
+        if self.session.recording(rec_id).vicon is not None:
+            t_o, opt, _ = self.optical_on_glove_time(rec_id)
+            doc["optical_dofs"] = list(OPTICAL_DOFS)
+            doc["optical_deg"] = np.degrees(np.column_stack([np.interp(t, t_o, opt[:, j], left=np.nan, right=np.nan)
+                                                             for j in range(opt.shape[1])])).tolist()
+            doc["vicon_offset_s"], doc["vicon_drift"] = self.clock(rec_id)
+        return doc
+
+    def evaluate(self, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *, traces: bool = True) -> dict:
+        """Every metric per algorithm, the angle traces and the provenance."""
+        import hashlib
+
+        from handbench import __version__
+
+        overrides = overrides or {}
+        unknown = sorted(set(overrides) - set(filters))
+        if unknown:
+            raise ValueError(f"--set names filter(s) {', '.join(unknown)} that are not evaluated")
+        result = {"session": self.session.subject_id, "method": self.method, "algorithms": {}, "traces": {}}
+        h = hashlib.sha256()
+        for r in self.session.recordings:
+            h.update(r.glove.gyr_rad_s.tobytes())
+            h.update(r.glove.acc_m_s2.tobytes())
+        chosen = {name: make_params(name, overrides.get(name)) for name in filters}
+        needed = [r.id for r in self.session.recordings
+                  if r.kind in ("repeatability_flat", "repeatability_clenched", "static_grasps", "circular_pointing")]
+        jobs = [(n, p, rid) for n, p in chosen.items() for rid in needed]
+        jobs += [(_SYNC_FILTER, make_params(_SYNC_FILTER), rid) for rid in needed]
+        # longest first, so the two threads finish together
+        jobs.sort(key=lambda j: -self.session.recording(j[2]).glove.t_s.shape[0] * (4 if j[0] == "ekf" else 1))
+        self.prefetch(jobs)
+        for name, params in chosen.items():
+            m = self.metrics(name, params)
+            result["algorithms"][name] = {"params": asdict(params), "metrics": m,
+                                          "table_ii": {k: m[k] for k in TABLE_II_FIELDS}}
+            if traces:
+                result["traces"][name] = {r.id: self.traces(name, params, r.id)
+                                          for r in self.session.recordings
+                                          if r.kind in ("static_grasps", "circular_pointing")}
+            if self._progress:
+                self._progress(name)
+        result["sync"] = {rid: {"offset_s": o, "drift": d} for rid, (o, d) in self._offset.items()}
+        result["provenance"] = {"software": f"handbench {__version__}", "input_sha256": h.hexdigest(),
+                                "calibration_sha256": self.calibration.provenance["input_sha256"],
+                                "joint_angles": self.method, "sync_reference": f"{_SYNC_FILTER} (paper gains)"}
+        return result

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MarkerData", "read_c3d", "write_c3d"]
+__all__ = ["MarkerData", "read_c3d", "read_c3d_many", "write_c3d"]
 
 _UNIT_TO_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
@@ -34,24 +34,53 @@ class MarkerData:
 
 
 def read_c3d(path: str | Path, *, timeout_s: float = 60.0) -> MarkerData:
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such file")
+    """Read one C3D file (see the module docstring); ``ValueError`` naming the file on any problem."""
+    out = read_c3d_many([path], timeout_s=timeout_s)[0]
+    if isinstance(out, ValueError):
+        raise out
+    return out
+
+
+def read_c3d_many(paths, *, timeout_s: float = 60.0) -> list[MarkerData | ValueError]:
+    """Read several C3D files, each in its own child process, all at once (ezc3d's Python layer
+    takes ~2 s for a 6 MB file).  Returns, per path, the data or the ``ValueError`` describing why
+    it could not be read."""
+    paths = [Path(p) for p in paths]
+    results: list[MarkerData | ValueError | None] = [None] * len(paths)
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "points.npz"
-        try:
-            proc = subprocess.run([sys.executable, "-m", "handbench.io._c3d_worker", str(path), str(out)],
-                                  capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            raise ValueError(f"{path}: C3D parsing took longer than {timeout_s:.0f} s") from None
-        if proc.returncode != 0 or not out.exists():
-            msg = (proc.stderr.strip().splitlines() or ["the parser crashed"])[-1]
-            if proc.returncode < 0:
-                msg = f"the parser crashed (signal {-proc.returncode})"
-            raise ValueError(f"{path}: not a readable C3D file ({msg})")
-        with np.load(out, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            pts = z["points"]
+        procs = {}
+        for i, path in enumerate(paths):
+            if not path.is_file():
+                results[i] = ValueError(f"{path}: no such file")
+                continue
+            out = Path(tmp) / f"{i}.npz"
+            procs[i] = (subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path), str(out)],
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
+        for i, (proc, out) in procs.items():
+            try:
+                _, err = proc.communicate(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+                results[i] = ValueError(f"{paths[i]}: C3D parsing took longer than {timeout_s:.0f} s")
+                continue
+            if proc.returncode != 0 or not out.exists():
+                msg = (err.strip().splitlines() or ["the parser crashed"])[-1]
+                if proc.returncode < 0:
+                    msg = f"the parser crashed (signal {-proc.returncode})"
+                results[i] = ValueError(f"{paths[i]}: not a readable C3D file ({msg})")
+                continue
+            try:
+                results[i] = _decode(paths[i], out)
+            except ValueError as e:
+                results[i] = e
+    return results  # type: ignore[return-value]
+
+
+def _decode(path: Path, out: Path) -> MarkerData:
+    with np.load(out, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        pts = z["points"]
     if meta["header_frames"] != pts.shape[0]:
         raise ValueError(f"{path}: truncated C3D file: the header announces {meta['header_frames']} frames, "
                          f"the file holds {pts.shape[0]}")

@@ -7,6 +7,7 @@ session is collected as :class:`SessionIssue` (file, field, problem) and raised 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handbench.io.c3d import MarkerData, read_c3d
+from handbench.io.c3d import MarkerData, read_c3d_many
 from handbench.model.hand import load_hand_model
 
 __all__ = ["RECORDING_KINDS", "GRASPS", "Event", "GloveData", "Recording", "Session", "SessionIssue",
@@ -235,26 +236,28 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         n_before = len(issues)
         gdata = _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues)
         events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
-        vicon = None
         vfile = rec.get("vicon")
         if vfile is not None:
             if not isinstance(vfile, str):
                 issues.append(SessionIssue("session.json", f"{where}vicon", "must be a file name or null"))
             elif not (root / vfile).is_file():
                 issues.append(SessionIssue(vfile, "file", "missing file"))
-            elif read_vicon:
-                try:
-                    vicon = read_c3d(root / vfile)
-                except ValueError as e:
-                    issues.append(SessionIssue(vfile, "c3d", str(e).split(": ", 1)[-1]))
-                else:
-                    missing = sorted(expected_markers - set(vicon.labels))
-                    if missing:
-                        issues.append(SessionIssue(vfile, "POINT:LABELS",
-                                                   f"labels do not match the hand model: missing {', '.join(missing)}"))
         if len(issues) == n_before and gdata is not None:
-            recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=vicon, events=events,
+            recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=None, events=events,
                                         glove_file=gfile, vicon_file=vfile))
+    if read_vicon and not issues:  # all C3D files at once, each parsed in its own process
+        with_vicon = [i for i, r in enumerate(recordings) if r.vicon_file]
+        data = read_c3d_many([root / recordings[i].vicon_file for i in with_vicon])
+        for i, v in zip(with_vicon, data):
+            vf = recordings[i].vicon_file
+            if isinstance(v, ValueError):
+                issues.append(SessionIssue(vf, "c3d", str(v).split(": ", 1)[-1]))
+                continue
+            missing = sorted(expected_markers - set(v.labels))
+            if missing:
+                issues.append(SessionIssue(vf, "POINT:LABELS",
+                                           f"labels do not match the hand model: missing {', '.join(missing)}"))
+            recordings[i] = dataclasses.replace(recordings[i], vicon=v)
     if issues:
         raise SessionError(issues)
     return Session(root=root, subject_id=sid, hand_length_m=float(hl), handedness=hand,
@@ -358,12 +361,14 @@ def _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveDat
     acc_rows = np.zeros(n, bool)
     acc_rows[::k] = True
     (fg, cg), (fa, ca), (fm, cm) = conv["gyr"], conv["acc"], conv["mag"]
+    table = df.to_numpy(dtype=np.float64, na_value=np.nan)  # one conversion, then column slices
+    colidx = {c: i for i, c in enumerate(df.columns)}
     for si, s in enumerate(sensors):
         for q, out, fac, counts, rows in (("g", gyr, fg, cg, slice(None)), ("a", acc, fa, ca, acc_rows),
                                          ("m", mag, fm, cm, acc_rows)):
             if q == "m" and s not in mags:
                 continue
-            raw = df[[f"{s}_{q}{a}" for a in "xyz"]].to_numpy(dtype=np.float64)
+            raw = table[:, [colidx[f"{s}_{q}{a}"] for a in "xyz"]]
             name = {"g": "gyr", "a": "acc", "m": "mag"}[q]
             bad = np.any(~np.isfinite(raw[rows]), axis=1)
             if np.any(bad):

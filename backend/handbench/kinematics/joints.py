@@ -32,8 +32,13 @@ JOINT_CHAIN = {
 
 def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Flexion and abduction (rad) of the joint between two segments, shapes ``(..., 4)`` → ``(...)``."""
-    r = quat_to_matrix(quat_mul(quat_conj(q_prox), q_dist))
-    return np.arctan2(-r[..., 0, 1], r[..., 0, 0]), np.arctan2(-r[..., 1, 2], r[..., 2, 2])
+    w, x, y, z = np.moveaxis(quat_mul(quat_conj(q_prox), q_dist), -1, 0)
+    # the four entries of R(q_rel) that the decomposition needs
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r01 = 2.0 * (x * y - w * z)
+    r12 = 2.0 * (y * z - w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    return np.arctan2(-r01, r00), np.arctan2(-r12, r22)
 
 
 def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, reference: int) -> np.ndarray:
@@ -49,3 +54,46 @@ def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, reference: 
     if not np.all(np.isfinite(ref)):
         raise ValueError(f"the reference sensor {reference} has no magnetometer sample")
     return quat_from_acc_mag(acc0, np.broadcast_to(ref, acc0.shape))
+
+
+# segment frame → the frame whose x is the flexion axis (x' = z, y' = x, z' = y)
+_P = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+def paper_roll(q_seg: np.ndarray) -> np.ndarray:
+    """The roll angle of Kieliba et al.'s flexion (rad): the first angle of the ZYX Euler
+    decomposition of the segment's orientation in the frame whose x axis is the flexion axis."""
+    r = quat_to_matrix(q_seg) @ _P
+    return np.arctan2(r[..., 2, 1], r[..., 2, 2])
+
+
+def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_names: tuple[str, ...],
+                     method: str = "anatomical") -> np.ndarray:
+    """Joint angles ``(N, len(joint_names))`` (rad) from segment orientations ``q`` (S, N, 4).
+
+    ``method="anatomical"``: the decomposition of the relative rotation (flexion and abduction,
+    independent of the common heading); ``method="paper"``: the difference of the roll angles of
+    the two segments (flexion only — abduction columns are NaN, as the paper reported none).
+    The difference is wrapped to (−π, π]."""
+    if method not in ("anatomical", "paper"):
+        raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
+    idx = {s: i for i, s in enumerate(sensors)}
+    out = np.full((q.shape[1], len(joint_names)), np.nan)
+    pairs: dict[tuple[str, str], tuple] = {}  # each segment pair once (MCP flexion and abduction share one)
+    roll: dict[str, np.ndarray] = {}
+    for j, name in enumerate(joint_names):
+        prox, dist = JOINT_CHAIN[name]
+        if prox not in idx or dist not in idx:
+            continue
+        if method == "anatomical":
+            if (prox, dist) not in pairs:
+                pairs[prox, dist] = flexion_abduction(q[idx[prox]], q[idx[dist]])
+            flex, abd = pairs[prox, dist]
+            out[:, j] = abd if name.endswith("_abd") else flex
+        elif not name.endswith("_abd"):
+            for s in (prox, dist):
+                if s not in roll:
+                    roll[s] = paper_roll(q[idx[s]])
+            d = roll[dist] - roll[prox]
+            out[:, j] = (d + np.pi) % (2 * np.pi) - np.pi
+    return out

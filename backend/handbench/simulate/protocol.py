@@ -167,7 +167,7 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     tl = _Timeline(q_flat, p_table)
     raised = p_table + np.array([0.0, 0.0, 0.10])
     for c in range(1, counts.repeat_cycles + 1):
-        tl.hold(counts.repeat_hold_s, pose("flat", 1.0), event="flat", trial=c)
+        tl.hold(counts.repeat_hold_s, pose("flat", 1.0, pressed=on_table), event="flat", trial=c)
         tl.move(1.2)
         tl.hold(counts.repeat_hold_s, pose("mold_flexed", 2.0), q=tilt((0.0, 0.0, -15.0)), p=raised,
                 event="flexed", trial=c)
@@ -176,16 +176,17 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     out.append(_finish("repeatability_flat", "repeatability_flat", tl, rate_hz, rng, lim))
 
     tl = _Timeline(q_flat, p_table)
+    tl.hold(2.0, pose("flat", 1.0, pressed=on_table), event="start_flat")  # every recording starts flat
     for c in range(1, counts.repeat_cycles + 1):
+        tl.move(1.0)
         tl.hold(counts.repeat_hold_s, pose("clenched", 1.5), event="clenched", trial=c)
         tl.move(1.0)
         tl.hold(counts.repeat_hold_s, pose("released", 2.0), event="released", trial=c)
-        tl.move(1.0)
     out.append(_finish("repeatability_clenched", "repeatability_clenched", tl, rate_hz, rng, lim))
 
     # --- static grasps: 10 grasps × reps, 5 s holds with 5 s flat between, random order
     tl = _Timeline(q_flat, p_table)
-    tl.hold(3.0, pose("flat", 1.0), event="flat", trial=0)
+    tl.hold(3.0, pose("flat", 1.0, pressed=on_table), event="flat", trial=0)
     hammer = []
     for g in rng.permutation(len(GRASPS)):
         label = GRASPS[g]
@@ -196,7 +197,7 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
             tl.hold(counts.grasp_hold_s, pose(label, 2.5), q=tilt(GRASP_HAND_ROTATION_DEG[label]),
                     p=p_table + [0.0, 0.0, 0.08], event="grasp", label=label, trial=rep)
             tl.move(counts.move_s)
-            tl.hold(counts.grasp_flat_s, pose("flat", 1.0), event="flat", trial=rep)
+            tl.hold(counts.grasp_flat_s, pose("flat", 1.0, pressed=on_table), event="flat", trial=rep)
     m = _finish("static_grasps", "static_grasps", tl, rate_hz, rng, lim)
     m.has_vicon = True
     m.disturbance = hammer
@@ -206,6 +207,8 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
     tl = _Timeline(q_flat, p_table)
     base = pose("pointing", 1.0)
     trials = []
+    tl.hold(2.0, pose("flat", 1.0, pressed=on_table), event="start_flat")
+    tl.move(1.5)
     tl.hold(2.0, base)
     for k in range(1, counts.pointing_trials + 1):
         dur = float(rng.uniform(3.0, 3.5))
