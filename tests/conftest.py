@@ -23,3 +23,12 @@ def broad_trials():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="session")
+def full_subject(tmp_path_factory):
+    """One simulated subject, full protocol (seed 5), written as a session: shared by the
+    calibration and evaluation tests (≈ 15 s to make)."""
+    from handbench.simulate.session import write_subject
+
+    return write_subject(tmp_path_factory.mktemp("full"), 0, 5, "full")

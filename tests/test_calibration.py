@@ -21,7 +21,6 @@ from handbench.io.session import load_session
 from handbench.kinematics import quat_conj, quat_mul, quat_rotate, quat_to_matrix
 from handbench.kinematics.joints import JOINT_CHAIN, aligned_initial_orientations, flexion_abduction
 from handbench.model import load_hand_model
-from handbench.simulate.session import write_subject
 from handbench.simulate.truth import load_truth
 from handbench.viz.calibration import calibration_figures
 
@@ -29,10 +28,9 @@ from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
-def calibrated(tmp_path_factory):
-    root = write_subject(tmp_path_factory.mktemp("full"), 0, 5, "full")
-    session = load_session(root)
-    return root, session, calibrate_session(session)
+def calibrated(full_subject):
+    session = load_session(full_subject)
+    return full_subject, session, calibrate_session(session)
 
 
 def truth(root, rec):
