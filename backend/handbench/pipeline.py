@@ -140,9 +140,15 @@ class Evaluator:
             self._glove[rec_id] = calibrated_glove(self.session, rec_id, self.calibration)
         return self._glove[rec_id]
 
-    def orientations(self, filter_name: str, params, rec_id: str):
-        """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording."""
+    def orientations(self, filter_name: str, params, rec_id: str, *, threads: int = 1):
+        """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording.
+
+        ``threads=2`` splits the sensors over two threads (the compiled kernels release the GIL):
+        the live-tuning path, where one filter runs alone."""
         import time
+        from concurrent.futures import ThreadPoolExecutor
+
+        import numpy as np
 
         from handbench.kinematics.joints import aligned_initial_orientations
 
@@ -153,10 +159,21 @@ class Evaluator:
             q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], g.sensors.index("H_IM"))
             fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
                acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compiled already: not timed
-            t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
-            out = fn(g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
-                     params=params, q0=q0)
-            self._orient[key] = (out.quat_wxyz, time.thread_time() - t0)
+
+            def run(sel):
+                t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
+                out = fn(g.gyr_rad_s[sel], g.acc_m_s2[sel], g.mag_uT[sel], rate_hz=g.gyr_rate_hz,
+                         acc_rate_hz=g.acc_rate_hz, params=params, q0=q0[sel])
+                return out.quat_wxyz, time.thread_time() - t0
+
+            n = len(g.sensors)
+            if threads > 1:
+                chunks = [slice(i * n // threads, (i + 1) * n // threads) for i in range(threads)]
+                with ThreadPoolExecutor(max_workers=threads) as ex:
+                    parts = list(ex.map(run, chunks))
+                self._orient[key] = (np.concatenate([p[0] for p in parts]), sum(p[1] for p in parts))
+            else:
+                self._orient[key] = run(slice(None))
         return self._orient[key]
 
     def prefetch(self, jobs) -> None:
@@ -270,57 +287,73 @@ class Evaluator:
         """Table II values (degrees, seconds) and the per-DoF / per-trial detail for one filter."""
         import numpy as np
 
+        out: dict = {}
+        cpu = []
+        for kind in ("repeatability_flat", "repeatability_clenched"):
+            rec = self.session.by_kind(kind)[0]
+            out.update(self.recording_metrics(filter_name, params, rec.id))
+            cpu.append(self.orientations(filter_name, params, rec.id)[1])
+        out["cpu_time_s"] = float(np.mean(cpu))
+        out.update(self.recording_metrics(filter_name, params, self.session.by_kind("static_grasps")[0].id))
+        out.update(self.recording_metrics(filter_name, params, self.session.by_kind("circular_pointing")[0].id))
+        return out
+
+    def recording_metrics(self, filter_name: str, params, rec_id: str) -> dict:
+        """The metrics one recording contributes (by its kind)."""
+        import numpy as np
+
         from handbench.metrics.paper import PAPER_EXCLUDED_GRASPS, phase_means, repeatability, rmse, static_errors
         from handbench.optical.angles import OPTICAL_DOFS
 
         names = self.model.joint_names
-        flex_all = [j for j in names if not j.endswith("_abd")]
+        rec = self.session.recording(rec_id)
+        imu_all = self.imu_angles(filter_name, params, rec_id)
+        t_g = self.glove(rec_id).t_s
         out: dict = {}
-        cpu = []
-        for kind, phase, key in (("repeatability_flat", "flat", "repeat_flat"),
-                                 ("repeatability_clenched", "clenched", "repeat_clenched")):
-            rec = self.session.by_kind(kind)[0]
-            ang = self.imu_angles(filter_name, params, rec.id)[:, [names.index(j) for j in flex_all]]
-            per = phase_means(self.glove(rec.id).t_s, ang, [(e.start_s, e.end_s) for e in rec.events if e.name == phase])
+        if rec.kind in ("repeatability_flat", "repeatability_clenched"):
+            key, phase = ("repeat_flat", "flat") if rec.kind == "repeatability_flat" else ("repeat_clenched", "clenched")
+            flex_all = [j for j in names if not j.endswith("_abd")]
+            per = phase_means(t_g, imu_all[:, [names.index(j) for j in flex_all]],
+                              [(e.start_s, e.end_s) for e in rec.events if e.name == phase])
             r, s, r_dof, s_dof = repeatability(np.degrees(per))
             out[f"{key}_range_deg"], out[f"{key}_sd_deg"] = r, s
             out[f"{key}_per_dof"] = {"dofs": flex_all, "range_deg": r_dof.tolist(), "sd_deg": s_dof.tolist()}
-            cpu.append(self.orientations(filter_name, params, rec.id)[1])
-        out["cpu_time_s"] = float(np.mean(cpu))
-        # static accuracy: the fingers' flexion DoFs (thumb not analysed, as in the paper)
-        rec = self.session.by_kind("static_grasps")[0]
-        dofs = _finger_flexion_dofs(OPTICAL_DOFS)
-        imu = self.imu_angles(filter_name, params, rec.id)[:, [names.index(d) for d in dofs]]
-        t_o, opt, _ = self.optical_on_glove_time(rec.id)
-        opt = opt[:, [OPTICAL_DOFS.index(d) for d in dofs]]
-        trials = [e for e in rec.events if e.name == "grasp" and e.label not in PAPER_EXCLUDED_GRASPS]
-        phases = [(e.start_s, e.end_s) for e in trials]
-        err, pose = static_errors(phase_means(t_o, opt, phases), phase_means(self.glove(rec.id).t_s, imu, phases))
-        err = np.degrees(err)
-        pose = np.degrees(pose)
-        out["static_dof_error_deg"] = float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
-        out["static_pose_error_deg"] = float(np.nanmean(pose)) if np.isfinite(pose).any() else float("nan")
-        with np.errstate(invalid="ignore"):
-            col_ok = np.isfinite(err).sum(axis=0)
-            per_dof = np.where(col_ok > 0, np.nansum(err, axis=0) / np.maximum(col_ok, 1), np.nan)
-        out["static_per_dof"] = {"dofs": dofs, "error_deg": per_dof.tolist()}
-        out["static_per_grasp"] = [{"label": e.label, "trial": e.trial, "pose_error_deg": p,
-                                    "dof_error_deg": row.tolist()} for e, p, row in zip(trials, pose.tolist(), err)]
-        # dynamic accuracy: index MCP flexion during the pointing trials
-        rec = self.session.by_kind("circular_pointing")[0]
-        t_o, opt, _ = self.optical_on_glove_time(rec.id)
-        j_imu = names.index("I_MCP_flex")
-        imu = self.imu_angles(filter_name, params, rec.id)[:, j_imu]
-        imu_on_opt = np.interp(t_o, self.glove(rec.id).t_s, imu, left=np.nan, right=np.nan)
-        opt_i = opt[:, OPTICAL_DOFS.index("I_MCP_flex")]
-        per_trial = []
-        for e in rec.events:
-            if e.name == "trial":
-                sel = (t_o >= e.start_s) & (t_o <= e.end_s)
-                per_trial.append(np.degrees(rmse(imu_on_opt[sel], opt_i[sel])))
-        out["pointing_rmse_deg"] = float(np.mean(per_trial))
-        out["pointing_rmse_per_trial_deg"] = per_trial
+        elif rec.kind == "static_grasps":
+            # the fingers' flexion DoFs (the thumb was not analysed optically, as in the paper)
+            dofs = _finger_flexion_dofs(OPTICAL_DOFS)
+            t_o, opt, _ = self.optical_on_glove_time(rec_id)
+            trials = [e for e in rec.events if e.name == "grasp" and e.label not in PAPER_EXCLUDED_GRASPS]
+            phases = [(e.start_s, e.end_s) for e in trials]
+            err, pose = static_errors(phase_means(t_o, opt[:, [OPTICAL_DOFS.index(d) for d in dofs]], phases),
+                                      phase_means(t_g, imu_all[:, [names.index(d) for d in dofs]], phases))
+            err, pose = np.degrees(err), np.degrees(pose)
+            out["static_dof_error_deg"] = float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
+            out["static_pose_error_deg"] = float(np.nanmean(pose)) if np.isfinite(pose).any() else float("nan")
+            n = np.isfinite(err).sum(axis=0)
+            per_dof = np.where(n > 0, np.where(np.isfinite(err), err, 0).sum(axis=0) / np.maximum(n, 1), np.nan)
+            out["static_per_dof"] = {"dofs": dofs, "error_deg": per_dof.tolist()}
+            out["static_per_grasp"] = [{"label": e.label, "trial": e.trial, "pose_error_deg": p,
+                                        "dof_error_deg": row.tolist()} for e, p, row in zip(trials, pose.tolist(), err)]
+        elif rec.kind == "circular_pointing":
+            t_o, opt, _ = self.optical_on_glove_time(rec_id)
+            imu_on_opt = np.interp(t_o, t_g, imu_all[:, names.index("I_MCP_flex")], left=np.nan, right=np.nan)
+            opt_i = opt[:, OPTICAL_DOFS.index("I_MCP_flex")]
+            per_trial = []
+            for e in rec.events:
+                if e.name == "trial":
+                    sel = (t_o >= e.start_s) & (t_o <= e.end_s)
+                    per_trial.append(np.degrees(rmse(imu_on_opt[sel], opt_i[sel])))
+            out["pointing_rmse_deg"] = float(np.mean(per_trial))
+            out["pointing_rmse_per_trial_deg"] = per_trial
         return out
+
+    def tune(self, filter_name: str, overrides: dict[str, object], rec_id: str) -> dict:
+        """The live-slider path: one filter with new gains on one recording — its traces and the
+        metrics that recording gives.  Everything else comes from the caches."""
+        params = make_params(filter_name, overrides)
+        self.orientations(filter_name, params, rec_id, threads=2)
+        return {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
+                "traces": self.traces(filter_name, params, rec_id)}
 
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
         """IMU and optical joint angles (deg) of one recording on a common glove-time grid."""

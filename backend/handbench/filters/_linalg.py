@@ -8,6 +8,37 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
+def chol_factor_inplace(a, n):  # pragma: no cover - compiled
+    """Lower Cholesky factor ``L`` of the SPD ``a[:n, :n]`` written into its lower triangle;
+    False if not positive definite."""
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    return True
+
+
+@njit(cache=True, inline="always")
+def forward_solve_inplace(lower, b, n, nrhs):  # pragma: no cover - compiled
+    """``b[:n, :nrhs] ← L⁻¹ b`` with ``L`` the lower triangle of ``lower``."""
+    for c in range(nrhs):
+        for i in range(n):
+            s = b[i, c]
+            for k in range(i):
+                s -= lower[i, k] * b[k, c]
+            b[i, c] = s / lower[i, i]
+
+
+@njit(cache=True, inline="always")
 def chol_solve_inplace(a, b, n, nrhs):  # pragma: no cover - compiled
     """Solve ``A X = B`` for symmetric positive definite ``A`` (n×n, overwritten by its Cholesky
     factor) and ``B`` (n×nrhs, overwritten by ``X``).  Returns False if ``A`` is not positive definite."""

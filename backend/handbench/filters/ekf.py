@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, check_gain, prepare_inputs
-from handbench.filters._linalg import chol_solve_inplace, d_rot
+from handbench.filters._linalg import chol_factor_inplace, d_rot, forward_solve_inplace
 
 __all__ = ["EKFParams", "ekf"]
 
@@ -116,6 +116,7 @@ def _kernel(gyr, acc, mag, q0, k, dt, var_g, var_b, var_a, var_m, p0q, p0b,
     S = np.zeros((6, 6))
     Kt = np.zeros((6, 7))
     innov = np.zeros(6)
+    vin = np.zeros((6, 1))
     for si in range(n_sensors):
         w = q0[si, 0]
         x = q0[si, 1]
@@ -262,11 +263,15 @@ def _kernel(gyr, acc, mag, q0, k, dt, var_g, var_b, var_a, var_m, p0q, p0b,
                             S[r, c] = sacc
                             S[c, r] = sacc
                         S[r, r] += var_a if r < 3 else var_m
-                    # Kᵀ = S⁻¹ (PHᵀ)ᵀ
+                    # S = L Lᵀ;  W = L⁻¹ (PHᵀ)ᵀ,  v = L⁻¹ innovation:
+                    # K·innovation = Wᵀ v  and  K (PHᵀ)ᵀ = Wᵀ W  (no back substitution needed)
                     for r in range(rows):
                         for a in range(7):
                             Kt[r, a] = PHt[a, r]
-                    if chol_solve_inplace(S, Kt, rows, 7):
+                        vin[r, 0] = innov[r]
+                    if chol_factor_inplace(S, rows):
+                        forward_solve_inplace(S, Kt, rows, 7)
+                        forward_solve_inplace(S, vin, rows, 1)
                         r2 = 0.0
                         for r in range(rows):
                             r2 += innov[r] * innov[r]
@@ -279,7 +284,7 @@ def _kernel(gyr, acc, mag, q0, k, dt, var_g, var_b, var_a, var_m, p0q, p0b,
                         dx5 = 0.0
                         dx6 = 0.0
                         for r in range(rows):
-                            v = innov[r]
+                            v = vin[r, 0]
                             dx0 += Kt[r, 0] * v
                             dx1 += Kt[r, 1] * v
                             dx2 += Kt[r, 2] * v
@@ -294,15 +299,13 @@ def _kernel(gyr, acc, mag, q0, k, dt, var_g, var_b, var_a, var_m, p0q, p0b,
                         b0 += dx4
                         b1 += dx5
                         b2 += dx6
-                        # P ← P − K (PHᵀ)ᵀ
+                        # P ← P − Wᵀ W
                         for a in range(7):
                             for c in range(a, 7):
                                 sacc = 0.0
                                 for r in range(rows):
-                                    sacc += Kt[r, a] * PHt[c, r]
+                                    sacc += Kt[r, a] * Kt[r, c]
                                 P[a, c] -= sacc
-                        for a in range(7):
-                            for c in range(a + 1, 7):
                                 P[c, a] = P[a, c]
                         nq = math.sqrt(w * w + x * x + y * y + z * z)
                         w /= nq
