@@ -19,7 +19,7 @@ from handbench.cli import main
 from handbench.filters import run_filter
 from handbench.io.session import load_session
 from handbench.kinematics import quat_conj, quat_mul, quat_rotate, quat_to_matrix
-from handbench.kinematics.joints import JOINT_CHAIN, aligned_initial_orientations, flexion_abduction
+from handbench.kinematics.joints import JOINT_CHAIN, aligned_initial_orientations, flexion_abduction, heading_references
 from handbench.model import load_hand_model
 from handbench.simulate.truth import load_truth
 from handbench.viz.calibration import calibration_figures
@@ -115,7 +115,7 @@ def end_to_end_errors(session, cal):
     out = {}
     for name in ("madgwick", "gncf", "ekf"):
         for label, g in (("raw", raw_seg), ("calibrated", cal.apply(raw))):
-            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], idx["H_IM"])
+            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], heading_references(g.sensors, g.has_mag))
             q = run_filter(name, g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=200.0, acc_rate_hz=100.0, q0=q0).quat_wxyz
             errs = []
             for j in dofs:
@@ -128,9 +128,11 @@ def end_to_end_errors(session, cal):
 
 def test_calibrated_data_give_smaller_joint_angle_errors(calibrated):
     """Measured on this subject (seed 5, full protocol): raw → calibrated mean absolute flexion
-    error Madgwick 52.4° → 5.1°, GN+CF 61.3° → 13.1°, EKF 25.4° → 3.1°.  The raw data carry the
+    error Madgwick 51.8° → 4.5°, GN+CF 63.8° → 19.0°, EKF 25.0° → 4.5°.  The raw data carry the
     sensors' 1.5 °/s gyro bias (heading of the sensors without magnetometer drifts), 1 % scale
-    and a few degrees of mounting error.  Required: at least 3× smaller for every filter."""
+    and a few degrees of mounting error.  GN+CF gains least: it has no bias state, so its sensors
+    without magnetometer keep drifting in heading on what bias is left.  Required: at least 3×
+    smaller for every filter."""
     _, session, cal = calibrated
     e = end_to_end_errors(session, cal)
     for name in ("madgwick", "gncf", "ekf"):

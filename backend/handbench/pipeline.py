@@ -150,13 +150,13 @@ class Evaluator:
 
         import numpy as np
 
-        from handbench.kinematics.joints import aligned_initial_orientations
+        from handbench.kinematics.joints import aligned_initial_orientations, heading_references
 
         key = (filter_name, params, rec_id)
         if key not in self._orient:
             g = self.glove(rec_id)
             fn = FILTERS[filter_name][1]
-            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], g.sensors.index("H_IM"))
+            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], heading_references(g.sensors, g.has_mag))
             fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
                acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compiled already: not timed
 
@@ -193,7 +193,10 @@ class Evaluator:
         key = (filter_name, params, rec_id)
         if key not in self._angles:
             q, _ = self.orientations(filter_name, params, rec_id)
-            self._angles[key] = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method)
+            m = self.model
+            rest = {s: m.segment_rest[m.sensor_segment[i]] for i, s in enumerate(m.sensor_names)
+                    if abs(m.segment_rest[m.sensor_segment[i]][0]) < 1.0 - 1e-12}
+            self._angles[key] = imu_joint_angles(q, self.glove(rec_id).sensors, m.joint_names, self.method, rest)
         return self._angles[key]
 
     def optical(self, rec_id: str):

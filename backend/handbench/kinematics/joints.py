@@ -41,19 +41,39 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray) -> tuple[np.ndarra
     return np.arctan2(-r01, r00), np.arctan2(-r12, r22)
 
 
-def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, reference: int) -> np.ndarray:
+def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, references) -> np.ndarray:
     """Initial segment→earth orientations ``(S, 4)`` for a hand whose segments are aligned (the flat
     hand at the start of a recording): tilt from each sensor's own accelerometer sample ``acc0``
-    (S, 3), heading from the magnetometer of sensor ``reference`` (``mag0[reference]``), which all
-    segments share while aligned.  Sensors without a magnetometer then start in the same earth
-    frame as those with one, so relative rotations between them mean something."""
+    (S, 3), heading from the magnetometer sample of sensor ``references[i]`` (``mag0``, NaN rows for
+    sensors without one) — a sensor with a magnetometer uses its own, one without borrows it from a
+    segment aligned with it.  Sensors without a magnetometer then start in the same earth frame as
+    those with one, so relative rotations between them mean something.  ``references`` may be one
+    index for all."""
     from handbench.kinematics.quaternion import quat_from_acc_mag
 
     acc0 = np.asarray(acc0, dtype=np.float64)
-    ref = np.asarray(mag0, dtype=np.float64)[reference]
+    mag0 = np.asarray(mag0, dtype=np.float64)
+    refs = np.broadcast_to(np.asarray(references), (acc0.shape[0],))
+    ref = mag0[refs]
     if not np.all(np.isfinite(ref)):
-        raise ValueError(f"the reference sensor {reference} has no magnetometer sample")
-    return quat_from_acc_mag(acc0, np.broadcast_to(ref, acc0.shape))
+        raise ValueError("a reference sensor has no magnetometer sample")
+    return quat_from_acc_mag(acc0, ref)
+
+
+def heading_references(sensors, has_mag) -> list[int]:
+    """For each sensor, the sensor whose magnetometer gives its initial heading: its own if it has
+    one, else its digit's distal phalanx (aligned with it while the hand lies flat), else the first
+    hand unit with one."""
+    idx = {s: i for i, s in enumerate(sensors)}
+    fallback = next(i for i, s in enumerate(sensors) if s.startswith("H_") and has_mag[i])
+    out = []
+    for i, s in enumerate(sensors):
+        if has_mag[i]:
+            out.append(i)
+            continue
+        dst = f"{s[0]}_DST"
+        out.append(idx[dst] if s[0] in "TIMRL" and s[1] == "_" and dst in idx and has_mag[idx[dst]] else fallback)
+    return out
 
 
 # segment frame → the frame whose x is the flexion axis (x' = z, y' = x, z' = y)
@@ -68,13 +88,15 @@ def paper_roll(q_seg: np.ndarray) -> np.ndarray:
 
 
 def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_names: tuple[str, ...],
-                     method: str = "anatomical") -> np.ndarray:
+                     method: str = "anatomical", rest: dict[str, np.ndarray] | None = None) -> np.ndarray:
     """Joint angles ``(N, len(joint_names))`` (rad) from segment orientations ``q`` (S, N, 4).
 
     ``method="anatomical"``: the decomposition of the relative rotation (flexion and abduction,
     independent of the common heading); ``method="paper"``: the difference of the roll angles of
     the two segments (flexion only — abduction columns are NaN, as the paper reported none).
-    The difference is wrapped to (−π, π]."""
+    The difference is wrapped to (−π, π].  ``rest`` maps a distal sensor to its segment's rest
+    rotation in the proximal segment's frame (the thumb metacarpal's in the hand model), which the
+    anatomical decomposition removes first."""
     if method not in ("anatomical", "paper"):
         raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
     idx = {s: i for i, s in enumerate(sensors)}
@@ -87,7 +109,10 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
             continue
         if method == "anatomical":
             if (prox, dist) not in pairs:
-                pairs[prox, dist] = flexion_abduction(q[idx[prox]], q[idx[dist]])
+                qp = q[idx[prox]]
+                if rest and dist in rest:
+                    qp = quat_mul(qp, rest[dist])
+                pairs[prox, dist] = flexion_abduction(qp, q[idx[dist]])
             flex, abd = pairs[prox, dist]
             out[:, j] = abd if name.endswith("_abd") else flex
         elif not name.endswith("_abd"):
