@@ -1,0 +1,8 @@
+"""The paper's statistics (§II.E.3): normality, repeated-measures ANOVA with sphericity test and
+Greenhouse–Geisser correction, Friedman, Bonferroni post-hoc paired tests, and the Bayesian
+counterparts (JZS paired t-test, Bayesian repeated-measures ANOVA)."""
+
+from handbench.stats.bayes import bf_anova_rm, bf_paired_t, bf_robustness
+from handbench.stats.frequentist import RMAnova, friedman, paired_posthoc, rm_anova, shapiro
+
+__all__ = ["RMAnova", "rm_anova", "friedman", "paired_posthoc", "shapiro", "bf_paired_t", "bf_anova_rm", "bf_robustness"]

@@ -1,0 +1,76 @@
+"""The statistics against reference values (``../shared/REFERENCES.md``): an 8 subjects × 3
+algorithms table, computed with R BayesFactor 0.9.12 and pingouin 0.7.0.  Frequentist values must
+match to the printed decimals; paired BF10 to 3 decimals; the Bayesian RM-ANOVA between R's two
+Monte-Carlo runs (142.3 ± 0.6 % and 144.0 ± 0.3 %)."""
+
+import numpy as np
+import pytest
+
+from handbench.stats import bf_anova_rm, bf_paired_t, bf_robustness, friedman, paired_posthoc, rm_anova, shapiro
+
+TABLE = np.array([
+    [6.30, 6.10, 6.48], [4.53, 3.69, 5.21], [7.19, 6.95, 7.88], [7.33, 6.40, 7.91],
+    [4.08, 3.40, 5.06], [5.26, 3.65, 5.73], [6.36, 6.61, 8.87], [5.25, 5.06, 5.88]])
+NAMES = ["EKF", "GNC", "Madgwick"]
+
+
+def test_rm_anova_with_sphericity_and_greenhouse_geisser():
+    r = rm_anova(TABLE)
+    assert (r.df1, r.df2) == (2, 14)
+    assert round(r.F, 4) == 18.8526
+    assert round(r.p, 6) == 0.000107
+    assert round(r.eps_gg, 4) == 0.9483
+    assert round(r.p_gg, 6) == 0.000152
+    assert round(r.mauchly_w, 4) == 0.9454
+    assert round(r.mauchly_p, 4) == 0.8451
+    assert r.sphericity
+
+
+def test_friedman():
+    chi2, p = friedman(TABLE)
+    assert chi2 == 14.25
+    assert round(p, 6) == 0.000805
+
+
+def test_posthoc_paired_t_with_bonferroni():
+    res = {(d["a"], d["b"]): d for d in paired_posthoc(TABLE, NAMES)}
+    expected = {("EKF", "GNC"): (2.705, 0.0304, 0.0912), ("EKF", "Madgwick"): (-3.341, 0.0124, 0.0372),
+                ("GNC", "Madgwick"): (-6.137, 0.0005, 0.0014)}
+    for pair, (t, p, pb) in expected.items():
+        assert round(res[pair]["t"], 3) == t
+        assert round(res[pair]["p"], 4) == p
+        assert round(res[pair]["p_bonferroni"], 4) == pb
+
+
+def test_bayesian_paired_t_jzs():
+    assert round(bf_paired_t(TABLE[:, 0], TABLE[:, 1]), 3) == 2.762
+    assert round(bf_paired_t(TABLE[:, 0], TABLE[:, 2]), 3) == 5.516
+    assert bf_paired_t(TABLE[:, 1], TABLE[:, 2]) == pytest.approx(75.89, abs=0.01)  # printed to 2 decimals
+    # BF01 = 1 / BF10 and a zero-width prior is the null itself
+    assert bf_paired_t(TABLE[:, 1], TABLE[:, 0]) == pytest.approx(bf_paired_t(TABLE[:, 0], TABLE[:, 1]))
+    assert bf_paired_t(TABLE[:, 0], TABLE[:, 1], r=0.0) == 1.0
+
+
+def test_bayesian_rm_anova_between_the_two_r_runs():
+    bf = bf_anova_rm(TABLE)
+    assert 142.3 <= bf <= 144.0
+    assert bf == pytest.approx(143.4, abs=0.1)  # the 2-D quadrature value in REFERENCES
+
+
+def test_robustness_over_prior_widths():
+    rob = bf_robustness(TABLE[:, 1], TABLE[:, 2])
+    widths = [w for w, _ in rob]
+    assert widths[0] == 0.0 and widths[-1] == 1.5 and len(rob) == 16
+    assert rob[0][1] == 1.0
+    w7, bf7 = rob[7]
+    assert w7 == pytest.approx(0.7) and bf7 == pytest.approx(bf_paired_t(TABLE[:, 1], TABLE[:, 2], r=0.7))
+    assert all(bf > 10 for w, bf in rob if w >= 0.3)  # the strong GNC–Madgwick evidence holds for every width
+
+
+def test_shapiro_and_bad_tables():
+    w, p = shapiro(TABLE[:, 0])
+    assert 0 < w <= 1 and 0 < p <= 1
+    with pytest.raises(ValueError, match="missing or non-finite"):
+        rm_anova(np.where(TABLE == 6.30, np.nan, TABLE))
+    with pytest.raises(ValueError, match="≥ 3 subjects"):
+        rm_anova(TABLE[:2])
