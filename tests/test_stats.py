@@ -74,3 +74,12 @@ def test_shapiro_and_bad_tables():
         rm_anova(np.where(TABLE == 6.30, np.nan, TABLE))
     with pytest.raises(ValueError, match="≥ 3 subjects"):
         rm_anova(TABLE[:2])
+
+
+def test_closed_form_bayes_factor_equals_the_general_linear_model():
+    from handbench.stats.bayes import _bf_anova_rm_matrix
+
+    rng = np.random.default_rng(4)
+    for shape, effect in (((6, 4), [0, 0.8, 0.1, 0.5]), ((10, 3), [0, 0, 0.05]), ((8, 2), [0, 1.0])):
+        y = rng.normal(size=shape) + effect + rng.normal(size=(shape[0], 1))  # subject offsets
+        assert bf_anova_rm(y) == pytest.approx(_bf_anova_rm_matrix(y), rel=1e-9)

@@ -16,6 +16,14 @@
 
   and the factor's Bayes factor is BF(factor + subjects : intercept) / BF(subjects : intercept),
   integrated here by adaptive quadrature over log g (R's ``anovaBF`` samples it by Monte Carlo).
+  In a complete (balanced) table the contrasts are orthogonal to the centred subject columns,
+  ``X_aᵀX_a = n I``, ``X_sᵀX_s = a (I − J/n)``, and the integrand has a closed form:
+
+      log BF = −(a−1)/2 log(1 + n g_a) − (n−1)/2 log(1 + a g_s)
+               − (N−1)/2 log(1 − [Q_a g_a/(1 + n g_a) + Q_s g_s/(1 + a g_s)] / yᵀy)
+
+  with ``Q = ‖Xᵀy‖²`` per factor — :func:`bf_anova_rm` integrates that; :func:`_bf_anova_rm_matrix`
+  keeps the general matrix form as a check.
 """
 
 from __future__ import annotations
@@ -82,6 +90,44 @@ def bf_anova_rm(x, *, r_fixed: float = 0.5, r_random: float = 1.0) -> float:
     if t.ndim != 2 or not np.all(np.isfinite(t)):
         raise ValueError("need a complete subjects × conditions table")
     n, a = t.shape
+    nobs = n * a
+    y = t - t.mean()
+    yy = float(np.sum(y * y))
+    qa = float(n * n * np.sum(y.mean(axis=0) ** 2))  # ‖X_aᵀy‖²: X_aᵀy = n Qᵀ(column means)
+    qs = float(a * a * np.sum(y.mean(axis=1) ** 2))  # ‖X_sᵀy‖²: X_sᵀy = a (row means)
+    k = -(nobs - 1) / 2
+
+    def log_subj(us):
+        gs = math.exp(us)
+        return (-(n - 1) / 2 * math.log1p(a * gs) + k * math.log1p(-qs * gs / ((1 + a * gs) * yy))
+                + _log_ig_half(gs, r_random) + us)
+
+    def log_full(ua, us):
+        ga, gs = math.exp(ua), math.exp(us)
+        r2 = (qa * ga / (1 + n * ga) + qs * gs / (1 + a * gs)) / yy
+        return (-(a - 1) / 2 * math.log1p(n * ga) - (n - 1) / 2 * math.log1p(a * gs) + k * math.log1p(-r2)
+                + _log_ig_half(ga, r_fixed) + ua + _log_ig_half(gs, r_random) + us)
+
+    return _ratio(log_full, log_subj)
+
+
+def _ratio(log_full, log_subj) -> float:
+    """∫∫ exp(log_full) / ∫ exp(log_subj) over log g, scaled by the maxima on a grid."""
+    grid = np.linspace(-15, 15, 121)
+    ref_s = max(log_subj(u) for u in grid)
+    ref_f = max(log_full(ua, us) for ua in grid[::4] for us in grid[::4])
+    bf_s, _ = integrate.quad(lambda u: math.exp(log_subj(u) - ref_s), -30, 30, limit=200, epsrel=1e-10)
+    bf_f, _ = integrate.dblquad(lambda us, ua: math.exp(log_full(ua, us) - ref_f), -20, 20, -20, 20,
+                                epsabs=0, epsrel=1e-7)
+    return float(math.exp(math.log(bf_f) - math.log(bf_s) + ref_f - ref_s))
+
+
+def _bf_anova_rm_matrix(x, *, r_fixed: float = 0.5, r_random: float = 1.0) -> float:
+    """:func:`bf_anova_rm` through the general linear-model integrand (matrices, any design)."""
+    t = np.asarray(x, dtype=np.float64)
+    if t.ndim != 2 or not np.all(np.isfinite(t)):
+        raise ValueError("need a complete subjects × conditions table")
+    n, a = t.shape
     y = t.ravel() - t.mean()
     xa, xs = _design(n, a)
     xa = xa - xa.mean(axis=0)
@@ -103,13 +149,7 @@ def bf_anova_rm(x, *, r_fixed: float = 0.5, r_random: float = 1.0) -> float:
         return (_log_bf_linear(f_xtx, f_xty, yy, nobs, g) + _log_ig_half(ga, r_fixed) + ua
                 + _log_ig_half(gs, r_random) + us)
 
-    grid = np.linspace(-15, 15, 301)
-    ref_s = max(log_f_subj(u) for u in grid)
-    ref_f = max(log_f_full(ua, us) for ua in grid[::10] for us in grid[::10])
-    bf_s, _ = integrate.quad(lambda u: math.exp(log_f_subj(u) - ref_s), -30, 30, limit=200, epsrel=1e-10)
-    bf_f, _ = integrate.dblquad(lambda us, ua: math.exp(log_f_full(ua, us) - ref_f), -20, 20, -20, 20,
-                                epsabs=0, epsrel=1e-6)
-    return float(math.exp(math.log(bf_f) - math.log(bf_s) + ref_f - ref_s))
+    return _ratio(log_f_full, log_f_subj)
 
 
 def bf_robustness(x, y, widths=None) -> list[tuple[float, float]]:
