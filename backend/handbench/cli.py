@@ -247,6 +247,40 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from handbench.io.session import SessionError
+    from handbench.pipeline import find_sessions, run_study
+    from handbench.report import table_ii_rows, write_csv, write_html, write_json, write_pdf
+
+    filters = args.filters or ["ekf", "gncf", "madgwick"]
+    overrides = parse_dotted_overrides(args.set or [], filters)
+    n = len(find_sessions(args.studies))
+    with tqdm(total=n, desc="evaluating subjects", unit="subject", file=sys.stderr, disable=None) as bar:
+        try:
+            study = run_study(args.studies, filters, overrides, method=args.method,
+                              progress=lambda _s: bar.update(1))
+        except SessionError as e:
+            bar.close()
+            print(f"invalid session ({len(e.issues)} problem(s))", file=sys.stderr)
+            for issue in e.issues:
+                print(f"  - {issue}", file=sys.stderr)
+            return 1
+    written = [write_html(study, args.out)]
+    if args.pdf:
+        written.append(write_pdf(study, args.pdf))
+    if args.csv:
+        written += write_csv(study, args.csv)
+        written.append(write_json(study, f"{args.csv}/study.json"))
+    print(f"Table II — {len(study['subjects'])} subjects")
+    for r in table_ii_rows(study):
+        print(f"{r['label']:<42}" + "".join(f"{c:>16}" for c in r["cells"]) + f"   {r['test']}")
+    for p in written:
+        print(f"written: {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handbench", description="IMU glove hand-pose workbench")
     parser.add_argument("--version", action="version", version=f"handbench {__version__}")
@@ -299,6 +333,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="IMU joint angles: anatomical decomposition (default) or the paper's roll differences")
     p.add_argument("--json", metavar="OUT", help="write every metric, the angle traces and the provenance to OUT")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("report", help="evaluate a study and write the comparison report (HTML, PDF, CSV)",
+                       description="Evaluate every session of a study (folders of sessions or sessions), compute "
+                                   "the statistics of every Table II metric and write the report.")
+    p.add_argument("studies", nargs="+", metavar="STUDY_DIR", help="a folder of sessions, or sessions")
+    p.add_argument("--out", default="report.html", help="self-contained HTML report (default report.html)")
+    p.add_argument("--pdf", metavar="FILE", help="also write a PDF")
+    p.add_argument("--csv", metavar="DIR", help="also write CSV files and study.json with every number")
+    p.add_argument("--filters", nargs="+", choices=sorted(FILTERS), metavar="FILTER")
+    p.add_argument("--set", action="append", metavar="FILTER.NAME=VALUE")
+    p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical")
+    p.set_defaults(func=_cmd_report)
     return parser
 
 

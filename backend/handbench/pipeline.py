@@ -341,13 +341,15 @@ class Evaluator:
             t_o, opt, _ = self.optical_on_glove_time(rec_id)
             imu_on_opt = np.interp(t_o, t_g, imu_all[:, names.index("I_MCP_flex")], left=np.nan, right=np.nan)
             opt_i = opt[:, OPTICAL_DOFS.index("I_MCP_flex")]
-            per_trial = []
+            per_trial, windows = [], []
             for e in rec.events:
                 if e.name == "trial":
                     sel = (t_o >= e.start_s) & (t_o <= e.end_s)
-                    per_trial.append(np.degrees(rmse(imu_on_opt[sel], opt_i[sel])))
+                    per_trial.append(float(np.degrees(rmse(imu_on_opt[sel], opt_i[sel]))))
+                    windows.append((e.start_s, e.end_s))
             out["pointing_rmse_deg"] = float(np.mean(per_trial))
             out["pointing_rmse_per_trial_deg"] = per_trial
+            out["pointing_trials"] = windows
         return out
 
     def tune(self, filter_name: str, overrides: dict[str, object], rec_id: str) -> dict:
@@ -415,3 +417,61 @@ class Evaluator:
                                 "calibration_sha256": self.calibration.provenance["input_sha256"],
                                 "joint_angles": self.method, "sync_reference": f"{_SYNC_FILTER} (paper gains)"}
         return result
+
+
+# ---------------------------------------------------------------------------------------------
+# A study: many subjects' sessions → Table II with its statistics
+# ---------------------------------------------------------------------------------------------
+
+def find_sessions(paths) -> list[Path]:
+    """Session folders in ``paths`` (each a session, or a folder of sessions), sorted, unique."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if (p / "session.json").is_file():
+            found.append(p)
+        elif p.is_dir():
+            found += sorted(q.parent for q in p.glob("*/session.json"))
+        else:
+            raise ValueError(f"{p}: not a session folder or a folder of sessions")
+    out = sorted(set(found))
+    if not out:
+        raise ValueError(f"no session (a folder with session.json) in {', '.join(map(str, paths))}")
+    return out
+
+
+def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *,
+              method: str = "anatomical", progress: Callable[[str], None] | None = None) -> dict:
+    """Evaluate every session and compute the study statistics of every Table II metric."""
+    import numpy as np
+
+    from handbench import __version__
+    from handbench.stats.study import study_statistics
+
+    sessions = find_sessions(paths)
+    if len(sessions) < 3:
+        raise ValueError(f"a study needs at least 3 subjects for its statistics, found {len(sessions)}")
+    subjects, per_subject = [], []
+    example_trace = None
+    for i, root in enumerate(sessions):
+        ev = Evaluator(root, method=method)
+        res = ev.evaluate(filters, overrides, traces=(i == 0))
+        if i == 0:
+            example_trace = {name: res["traces"][name] for name in filters}
+            res.pop("traces")
+        subjects.append(res["session"])
+        per_subject.append(res)
+        if progress:
+            progress(res["session"])
+    if len(set(subjects)) != len(subjects):
+        raise ValueError(f"two sessions have the same subject id: {subjects}")
+    tables = {f: np.array([[r["algorithms"][a]["table_ii"][f] for a in filters] for r in per_subject])
+              for f in TABLE_II_FIELDS}
+    return {
+        "algorithms": list(filters), "subjects": subjects, "method": method,
+        "tables": {f: t.tolist() for f, t in tables.items()},
+        "statistics": study_statistics(tables, list(filters)),
+        "per_subject": per_subject, "example_traces": example_trace,
+        "provenance": {"software": f"handbench {__version__}", "sessions": [str(s) for s in sessions],
+                       "inputs_sha256": [r["provenance"]["input_sha256"] for r in per_subject],
+                       "params": {a: per_subject[0]["algorithms"][a]["params"] for a in filters}},
+    }

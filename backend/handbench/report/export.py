@@ -1,0 +1,120 @@
+"""Table II rows (text shared by the HTML and PDF reports) and the CSV/JSON exports."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["LABELS", "table_ii_rows", "test_text", "write_csv", "write_json"]
+
+LABELS = {
+    "repeat_flat_range_deg": "Repeatability, flat hand: range (°)",
+    "repeat_flat_sd_deg": "Repeatability, flat hand: SD (°)",
+    "repeat_clenched_range_deg": "Repeatability, clenched hand: range (°)",
+    "repeat_clenched_sd_deg": "Repeatability, clenched hand: SD (°)",
+    "static_dof_error_deg": "Static hand DoF error (°)",
+    "static_pose_error_deg": "Static hand pose error (°)",
+    "pointing_rmse_deg": "Circular pointing RMSE (°)",
+    "cpu_time_s": "CPU time per repeatability trial (s)",
+}
+ALGO_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick"}
+
+
+def _p(p: float) -> str:
+    return "p < 0.0001" if p < 1e-4 else f"p = {p:.4f}"
+
+
+def test_text(st: dict) -> str:
+    t = st["test"]
+    if t["name"] == "Friedman":
+        main = f"χ²({t['df']}) = {t['chi2']:.2f}, {_p(t['p'])}"
+    elif t["name"] == "Wilcoxon":
+        main = f"Wilcoxon W = {t['W']:.0f}, {_p(t['p'])}"
+    else:
+        if t["corrected"]:
+            main = (f"F({t['df1'] * t['eps_gg']:.2f}, {t['df2'] * t['eps_gg']:.2f}) = {t['F']:.3f}, "
+                    f"{_p(t['p_gg'])} (Greenhouse–Geisser ε = {t['eps_gg']:.3f})")
+        else:
+            main = f"F({t['df1']}, {t['df2']}) = {t['F']:.3f}, {_p(t['p'])}"
+    return f"{main}, BF₁₀ = {st['bf_anova']:.3g}"
+
+
+def posthoc_text(st: dict) -> str:
+    parts = []
+    for d in st["posthoc"]:
+        a, b = ALGO_LABELS.get(d["a"], d["a"]), ALGO_LABELS.get(d["b"], d["b"])
+        mark = "*" if d["significant"] else ""
+        stat = f"t = {d['t']:.2f}" if "t" in d else f"W = {d['W']:.0f}"
+        parts.append(f"{a}–{b}: {stat}, p_bonf = {d['p_bonferroni']:.4f}{mark}, BF₁₀ = {d['bf10']:.3g}")
+    return "; ".join(parts)
+
+
+def table_ii_rows(study: dict) -> list[dict]:
+    """One row per Table II metric: label, ``mean ± sd`` per algorithm, the test and the post-hoc."""
+    rows = []
+    for field, st in study["statistics"].items():
+        rows.append({"field": field, "label": LABELS[field],
+                     "cells": [f"{m:.2f} ± {s:.2f}" if field != "cpu_time_s" else f"{m:.3f} ± {s:.3f}"
+                               for m, s in zip(st["mean"], st["sd"])],
+                     "test": test_text(st), "posthoc": posthoc_text(st)})
+    return rows
+
+
+def _atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_json(study: dict, path: str | Path) -> Path:
+    path = Path(path)
+    _atomic(path, json.dumps(study, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+    return path
+
+
+def write_csv(study: dict, folder: str | Path) -> list[Path]:
+    """``table_ii_per_subject.csv`` (subject, algorithm, metric, value), ``table_ii.csv`` (mean, sd)
+    and ``statistics.csv`` (every test, every post-hoc comparison)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    algos = study["algorithms"]
+    paths = []
+
+    def write(name, header, rows):
+        path = folder / name
+        tmp = path.with_name(name + ".tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows(rows)
+        os.replace(tmp, path)
+        paths.append(path)
+
+    write("table_ii_per_subject.csv", ["subject", "algorithm", "metric", "value"],
+          [(s, a, f, repr(float(study["tables"][f][i][j]))) for f in study["tables"]
+           for i, s in enumerate(study["subjects"]) for j, a in enumerate(algos)])
+    write("table_ii.csv", ["metric", "algorithm", "mean", "sd"],
+          [(f, a, repr(st["mean"][j]), repr(st["sd"][j])) for f, st in study["statistics"].items()
+           for j, a in enumerate(algos)])
+    rows = []
+    for f, st in study["statistics"].items():
+        t = st["test"]
+        if t["name"] == "Friedman":
+            rows.append((f, "Friedman", "chi2", t["chi2"], t["df"], "", t["p"], "", ""))
+        elif t["name"] == "Wilcoxon":
+            rows.append((f, "Wilcoxon", "W", t["W"], "", "", t["p"], "", ""))
+        else:
+            rows.append((f, "RM-ANOVA", "F", t["F"], t["df1"], t["df2"], t["p"], t["eps_gg"], t["p_gg"]))
+            rows.append((f, "Mauchly", "W", t["mauchly_W"], "", "", t["mauchly_p"], "", ""))
+        rows.append((f, "Bayesian RM-ANOVA", "BF10", st["bf_anova"], "", "", "", "", ""))
+        for d in st["posthoc"]:
+            name = "paired t" if "t" in d else "Wilcoxon"
+            rows.append((f, f"{name} {d['a']}-{d['b']}", "t" if "t" in d else "W", d.get("t", d.get("W")),
+                         d.get("df", ""), "", d["p"], "", d["p_bonferroni"]))
+            rows.append((f, f"JZS paired {d['a']}-{d['b']}", "BF10", d["bf10"], "", "", "", "", ""))
+    write("statistics.csv", ["metric", "test", "statistic", "value", "df1", "df2", "p", "eps_gg", "p_corrected"], rows)
+    return paths

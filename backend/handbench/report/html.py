@@ -1,0 +1,62 @@
+"""A self-contained HTML report: Table II with the tests beside each row, the figures (plotly.js
+inlined, so it opens offline), the gains used, the data's provenance and the software version."""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from pathlib import Path
+
+from handbench.report.export import ALGO_LABELS, table_ii_rows
+from handbench.viz.report import report_figures
+
+__all__ = ["write_html", "render_html"]
+
+_CSS = """body{font-family:system-ui,sans-serif;margin:2rem auto;max-width:1200px;color:#222}
+table{border-collapse:collapse;margin:1rem 0}td,th{border:1px solid #bbb;padding:.35rem .6rem;vertical-align:top}
+th{background:#f0f0f0}td.num{text-align:right;white-space:nowrap}td.test{font-size:.85em;max-width:28rem}
+.fig{width:100%;height:420px;margin:1rem 0}code{font-size:.9em}h2{margin-top:2rem}"""
+
+
+def render_html(study: dict) -> str:
+    import plotly.offline
+
+    algos = study["algorithms"]
+    rows = table_ii_rows(study)
+    head = "".join(f"<th>{html.escape(ALGO_LABELS.get(a, a))}</th>" for a in algos)
+    body = "".join(
+        f"<tr data-field=\"{r['field']}\"><td>{html.escape(r['label'])}</td>"
+        + "".join(f"<td class=num>{html.escape(c)}</td>" for c in r["cells"])
+        + f"<td class=test>{html.escape(r['test'])}<br><small>{html.escape(r['posthoc'])}</small></td></tr>"
+        for r in rows)
+    figs = report_figures(study)
+    divs = "".join(f'<div class="fig" id="fig-{k}"></div>' for k in figs)
+    plots = "".join(f"Plotly.newPlot('fig-{k}', {json.dumps(f['data'])}, {json.dumps(f['layout'])}, "
+                    f"{{responsive: true}});" for k, f in figs.items())
+    params = "".join(f"<li><b>{html.escape(ALGO_LABELS.get(a, a))}</b>: <code>{html.escape(json.dumps(p))}</code></li>"
+                     for a, p in study["provenance"]["params"].items())
+    sessions = "".join(f"<li><code>{html.escape(s)}</code> — input sha256 <code>{h[:16]}…</code></li>"
+                       for s, h in zip(study["provenance"]["sessions"], study["provenance"]["inputs_sha256"]))
+    return f"""<!doctype html><html lang=en><head><meta charset=utf-8>
+<title>handbench report — {len(study['subjects'])} subjects</title><style>{_CSS}</style>
+<script>{plotly.offline.get_plotlyjs()}</script></head><body>
+<h1>Comparison of three hand pose reconstruction algorithms</h1>
+<p>{len(study['subjects'])} subjects ({html.escape(', '.join(study['subjects']))}); joint angles:
+{html.escape(study['method'])}.  Mean ± SD across subjects; tests as Kieliba et al. §II.E.3 (RM-ANOVA with
+Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonferroni post-hoc at α = 0.017
+(* below it), Bayesian RM-ANOVA and JZS paired Bayes factors with Cauchy width 0.707).</p>
+<h2>Table II</h2>
+<table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
+<h2>Figures</h2>{divs}
+<h2>Parameters</h2><ul id="params">{params}</ul>
+<h2>Provenance</h2><p>{html.escape(study['provenance']['software'])}</p><ul id="provenance">{sessions}</ul>
+<script>{plots}</script></body></html>"""
+
+
+def write_html(study: dict, path: str | Path) -> Path:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(render_html(study), encoding="utf-8")
+    os.replace(tmp, path)
+    return path

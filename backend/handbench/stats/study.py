@@ -1,0 +1,60 @@
+"""The statistics of a study (a set of subjects) for every Table II metric, as the paper ran them
+(§II.E.3): Shapiro–Wilk per algorithm; a repeated-measures ANOVA with Mauchly's test, reporting the
+Greenhouse–Geisser-corrected p when sphericity is rejected; for the CPU times (not normal in the
+paper) Friedman's test with Wilcoxon signed-rank post-hoc tests; Bonferroni-corrected post-hoc
+paired tests (α = 0.05 / 3 = 0.017); the Bayesian RM-ANOVA and the JZS paired Bayes factors
+(Cauchy 0.707), and their robustness over prior widths 0–1.5."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy import stats as sps
+
+from handbench.stats.bayes import bf_anova_rm, bf_paired_t, bf_robustness
+from handbench.stats.frequentist import friedman, paired_posthoc, rm_anova, shapiro
+
+__all__ = ["study_statistics", "NONPARAMETRIC_FIELDS"]
+
+NONPARAMETRIC_FIELDS = ("cpu_time_s",)
+
+
+def study_statistics(tables: dict[str, np.ndarray], algorithms: list[str]) -> dict:
+    """``tables[field]``: subjects × algorithms.  Returns, per field, the descriptives and tests."""
+    if len(algorithms) < 2:
+        raise ValueError("a comparison needs at least two filters")
+    out = {}
+    pairs = list(itertools.combinations(range(len(algorithms)), 2))
+    alpha = 0.05 / len(pairs)
+    for field, table in tables.items():
+        x = np.asarray(table, dtype=np.float64)
+        d = {"n_subjects": int(x.shape[0]), "mean": x.mean(axis=0).tolist(), "sd": x.std(axis=0, ddof=1).tolist(),
+             "shapiro": [dict(zip(("W", "p"), shapiro(x[:, j]))) for j in range(x.shape[1])],
+             "alpha_posthoc": alpha}
+        if field in NONPARAMETRIC_FIELDS and x.shape[1] == 2:  # Friedman needs three conditions
+            r = sps.wilcoxon(x[:, 0], x[:, 1])
+            d["test"] = {"name": "Wilcoxon", "W": float(r.statistic), "p": float(r.pvalue)}
+        if field in NONPARAMETRIC_FIELDS:
+            if x.shape[1] > 2:
+                chi2, p = friedman(x)
+                d["test"] = {"name": "Friedman", "chi2": chi2, "df": x.shape[1] - 1, "p": p}
+            post = []
+            for i, j in pairs:
+                r = sps.wilcoxon(x[:, i], x[:, j])
+                post.append({"a": algorithms[i], "b": algorithms[j], "W": float(r.statistic), "p": float(r.pvalue),
+                             "p_bonferroni": float(min(1.0, r.pvalue * len(pairs)))})
+        else:
+            a = rm_anova(x)
+            d["test"] = {"name": "RM-ANOVA", "F": a.F, "df1": a.df1, "df2": a.df2, "p": a.p,
+                         "mauchly_W": a.mauchly_w, "mauchly_p": a.mauchly_p, "eps_gg": a.eps_gg, "p_gg": a.p_gg,
+                         "corrected": not a.sphericity, "p_reported": a.p if a.sphericity else a.p_gg}
+            post = paired_posthoc(x, algorithms)
+        d["bf_anova"] = bf_anova_rm(x)
+        for item, (i, j) in zip(post, pairs):
+            item["bf10"] = bf_paired_t(x[:, i], x[:, j])
+            item["significant"] = item["p"] < alpha
+            item["robustness"] = bf_robustness(x[:, i], x[:, j])
+        d["posthoc"] = post
+        out[field] = d
+    return out

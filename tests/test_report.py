@@ -1,0 +1,107 @@
+"""The study report on a simulated 8-subject study (short protocol): its numbers equal the
+evaluation's, its statistics the direct calls', and its HTML opens in a real Chromium with no
+network and shows Table II and every figure."""
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from handbench.cli import main
+from handbench.pipeline import TABLE_II_FIELDS, Evaluator, run_study
+from handbench.report import table_ii_rows, write_csv, write_html, write_pdf
+from handbench.simulate.session import simulate_study
+from handbench.stats import bf_anova_rm, rm_anova
+from handbench.viz.report import report_figures
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    simulate_study(root, 8, 21, "short", workers=2)
+    return root, run_study([root])
+
+
+def test_numbers_equal_the_evaluation(study):
+    root, st = study
+    assert st["subjects"] == [f"S{i:02d}" for i in range(1, 9)]
+    again = Evaluator(root / "S03").evaluate(traces=False)
+    for j, a in enumerate(st["algorithms"]):
+        for f in TABLE_II_FIELDS:
+            if f == "cpu_time_s":
+                continue  # a measured time, not a result
+            assert st["tables"][f][2][j] == again["algorithms"][a]["table_ii"][f]
+    x = np.array(st["tables"]["static_dof_error_deg"])
+    s = st["statistics"]["static_dof_error_deg"]
+    assert s["test"]["F"] == rm_anova(x).F and s["bf_anova"] == bf_anova_rm(x)
+    np.testing.assert_allclose(s["mean"], x.mean(axis=0))
+    assert st["statistics"]["cpu_time_s"]["test"]["name"] == "Friedman"
+    assert st["provenance"]["params"]["madgwick"]["beta"] == 0.041
+
+
+def test_exports(study, tmp_path):
+    _, st = study
+    paths = write_csv(st, tmp_path)
+    with open(tmp_path / "table_ii_per_subject.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 8 * 3 * len(TABLE_II_FIELDS)
+    r = next(r for r in rows if r["subject"] == "S05" and r["algorithm"] == "ekf" and r["metric"] == "pointing_rmse_deg")
+    assert float(r["value"]) == st["tables"]["pointing_rmse_deg"][4][0]
+    assert {p.name for p in paths} == {"table_ii_per_subject.csv", "table_ii.csv", "statistics.csv"}
+    pdf = write_pdf(st, tmp_path / "r.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") >= 1 + len(report_figures(st))
+    html = write_html(st, tmp_path / "r.html").read_text()
+    for row in table_ii_rows(st):
+        assert all(c in html for c in row["cells"])
+    assert "<script src" not in html and 'src="http' not in html  # plotly.js is inlined, nothing is fetched
+
+
+def test_report_opens_offline_in_chromium(study, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    _, st = study
+    page_file = write_html(st, tmp_path / "report.html")
+    figs = report_figures(st)
+    requests = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync"])
+        ctx = browser.new_context(offline=True, viewport={"width": 1280, "height": 720})
+        page = ctx.new_page()
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(page_file.as_uri())
+        page.wait_for_function(f"document.querySelectorAll('.js-plotly-plot .main-svg').length >= {len(figs)}",
+                               timeout=30000)
+        rows = page.locator("#table-ii tbody tr")
+        assert rows.count() == len(TABLE_II_FIELDS)
+        header = page.locator("#table-ii thead").inner_text()
+        assert "EKF" in header and "GN+CF" in header and "Madgwick" in header
+        cell = page.locator("#table-ii tr[data-field=static_dof_error_deg] td.num").first.inner_text()
+        m, s = st["statistics"]["static_dof_error_deg"]["mean"][0], st["statistics"]["static_dof_error_deg"]["sd"][0]
+        assert cell == f"{m:.2f} ± {s:.2f}"
+        for key, fig in figs.items():  # every figure drew its traces
+            n_traces = page.evaluate(f"document.getElementById('fig-{key}').data.length")
+            assert n_traces == len(fig["data"]) > 0, key
+        browser.close()
+    assert all(u.startswith(("file://", "data:", "about:")) for u in requests), requests
+
+
+def test_report_cli(study, tmp_path, capsys):
+    root, _ = study
+    sub = tmp_path / "three"
+    for s in ("S01", "S02", "S03"):
+        shutil.copytree(root / s, sub / s)
+    out, pdf, csv_dir = tmp_path / "r.html", tmp_path / "r.pdf", tmp_path / "csv"
+    assert main(["report", str(sub), "--out", str(out), "--pdf", str(pdf), "--csv", str(csv_dir),
+                 "--filters", "madgwick", "ekf"]) == 0
+    text = capsys.readouterr().out
+    assert "Table II — 3 subjects" in text and out.is_file() and pdf.is_file()
+    doc = json.loads((csv_dir / "study.json").read_text())
+    assert doc["algorithms"] == ["madgwick", "ekf"] and len(doc["subjects"]) == 3
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "not a session folder" in capsys.readouterr().err
