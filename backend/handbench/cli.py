@@ -43,6 +43,14 @@ def parse_overrides(filter_name: str, items: Sequence[str]) -> dict[str, object]
     return out
 
 
+def _print_session_error(where, e) -> int:
+    """Report an invalid session (every problem, one a line) and return the exit code 1."""
+    print(f"{where}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
+    for issue in e.issues:
+        print(f"  - {issue}", file=sys.stderr)
+    return 1
+
+
 def _cmd_broad(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -101,11 +109,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     except SessionError as e:
         if args.json:
             print(json.dumps({"valid": False, "errors": [vars(i) for i in e.issues]}, indent=2))
-        else:
-            print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
-            for issue in e.issues:
-                print(f"  - {issue}", file=sys.stderr)
-        return 1
+            return 1
+        return _print_session_error(args.session, e)
     recs = []
     for r in session.recordings:
         g = r.glove
@@ -150,10 +155,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     try:
         session = load_session(args.session)
     except SessionError as e:
-        print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
-        for issue in e.issues:
-            print(f"  - {issue}", file=sys.stderr)
-        return 1
+        return _print_session_error(args.session, e)
     n_steps = 2 * len(session.recordings[0].glove.sensors) + 1
     with tqdm(total=n_steps, desc="calibrating", unit="step", file=sys.stderr, disable=None) as bar:
         cal = calibrate_session(session, progress=lambda _s: bar.update(1))
@@ -219,10 +221,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             ev = Evaluator(args.session, method=args.method)
         except SessionError as e:
             bar.close()
-            print(f"{args.session}: not a valid session ({len(e.issues)} problem(s))", file=sys.stderr)
-            for issue in e.issues:
-                print(f"  - {issue}", file=sys.stderr)
-            return 1
+            return _print_session_error(args.session, e)
         bar.update(1)
         ev._progress = lambda _n: bar.update(1)
         result = ev.evaluate(filters, overrides, traces=args.json is not None)
@@ -263,10 +262,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
                               progress=lambda _s: bar.update(1))
         except SessionError as e:
             bar.close()
-            print(f"invalid session ({len(e.issues)} problem(s))", file=sys.stderr)
-            for issue in e.issues:
-                print(f"  - {issue}", file=sys.stderr)
-            return 1
+            return _print_session_error("study", e)
     written = [write_html(study, args.out)]
     if args.pdf:
         written.append(write_pdf(study, args.pdf))

@@ -42,26 +42,11 @@ def forward_solve_inplace(lower, b, n, nrhs):  # pragma: no cover - compiled
 def chol_solve_inplace(a, b, n, nrhs):  # pragma: no cover - compiled
     """Solve ``A X = B`` for symmetric positive definite ``A`` (n×n, overwritten by its Cholesky
     factor) and ``B`` (n×nrhs, overwritten by ``X``).  Returns False if ``A`` is not positive definite."""
-    for j in range(n):
-        d = a[j, j]
-        for k in range(j):
-            d -= a[j, k] * a[j, k]
-        if not d > 0.0:
-            return False
-        d = math.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, n):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
-    for c in range(nrhs):
-        for i in range(n):  # forward: L y = b
-            s = b[i, c]
-            for k in range(i):
-                s -= a[i, k] * b[k, c]
-            b[i, c] = s / a[i, i]
-        for i in range(n - 1, -1, -1):  # backward: Lᵀ x = y
+    if not chol_factor_inplace(a, n):
+        return False
+    forward_solve_inplace(a, b, n, nrhs)
+    for c in range(nrhs):  # backward: Lᵀ x = y
+        for i in range(n - 1, -1, -1):
             s = b[i, c]
             for k in range(i + 1, n):
                 s -= a[k, i] * b[k, c]
