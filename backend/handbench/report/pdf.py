@@ -51,8 +51,12 @@ def write_pdf(study: dict, path: str | Path) -> Path:
                 ax.set_xticks(range(len(cats)), cats, rotation=30 if len(cats) > 4 else 0, ha="right" if len(cats) > 4 else "center")
             for d in f["data"]:
                 if d["type"] == "scatter":
+                    line = d.get("line", {})
                     ax.plot(d["x"], [float("nan") if v is None else v for v in d["y"]], label=d["name"],
-                            color=d["line"]["color"], linestyle="--" if d["line"].get("dash") else "-")
+                            color=line.get("color"), linestyle="--" if line.get("dash") else "-",
+                            marker="o" if "markers" in d.get("mode", "") else None)
+            if f["layout"].get("yaxis", {}).get("type") == "log":
+                ax.set_yscale("log")
             ax.set_title(f["layout"]["title"]["text"])
             ax.set_ylabel(f["layout"].get("yaxis", {}).get("title", {}).get("text", ""))
             ax.legend()

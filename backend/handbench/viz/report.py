@@ -87,6 +87,15 @@ def report_figures(study: dict) -> dict[str, dict]:
             data.insert(0, {"type": "scatter", "mode": "lines", "name": "VICON", "x": t[sel].tolist(),
                             "y": [None if not np.isfinite(v) else float(v) for v in opt],
                             "line": {"color": COLORS["optical"], "dash": "dash"}})
+    # the paper's robustness check: the post-hoc Bayes factors over Cauchy prior widths 0–1.5
+    rob = []
+    for d in study["statistics"]["static_dof_error_deg"]["posthoc"]:
+        w, bf = zip(*d["robustness"])
+        rob.append({"type": "scatter", "mode": "lines+markers", "x": list(w), "y": list(bf),
+                    "name": f"{LABELS.get(d['a'], d['a'])} vs {LABELS.get(d['b'], d['b'])}"})
+    figs["bf_robustness"] = {"data": rob, "layout": {
+        "title": {"text": "Static DoF error: BF₁₀ of the post-hoc tests over the prior width (0.707 used)"},
+        "xaxis": {"title": {"text": "Cauchy prior width r"}}, "yaxis": {"title": {"text": "BF₁₀"}, "type": "log"}}}
     figs["pointing_trace"] = {"data": data, "layout": {
         "title": {"text": f"Index MCP flexion in one pointing trial, subject {study['subjects'][0]} (Fig. 8A)"},
         "xaxis": {"title": {"text": "time (s)"}}, "yaxis": {"title": {"text": "degrees"}}}}
