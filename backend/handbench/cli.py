@@ -277,6 +277,21 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from handbench.api.app import create_app
+    from handbench.api.settings import Settings
+
+    overrides = {k: v for k, v in (("host", args.host), ("port", args.port), ("data_dir", args.data_dir)) if v is not None}
+    settings = Settings(**overrides)
+    app = create_app(settings)
+    print(f"handbench {__version__}: serving on http://{settings.host}:{settings.port}/ "
+          f"(data in {settings.data_dir})", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="warning")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handbench", description="IMU glove hand-pose workbench")
     parser.add_argument("--version", action="version", version=f"handbench {__version__}")
@@ -341,6 +356,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FILTER.NAME=VALUE")
     p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("serve", help="run the service (FastAPI under uvicorn, one worker)",
+                       description="Run the HTTP service.  Settings also come from the environment "
+                                   "(HANDBENCH_DATA_DIR, HANDBENCH_ACCESS_TOKEN, HANDBENCH_CORS_ORIGIN, …).")
+    p.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    p.add_argument("--data-dir", default=None, help="where sessions, results and the database live")
+    p.set_defaults(func=_cmd_serve)
     return parser
 
 

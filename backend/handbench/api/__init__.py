@@ -1,0 +1,1 @@
+"""The FastAPI service behind the dashboard: thin routes over :mod:`handbench.pipeline`."""

@@ -1,0 +1,69 @@
+"""The application: routers, access token, CORS, storage; the bundled sample session imported on
+first start."""
+
+from __future__ import annotations
+
+import hmac
+import json
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+
+from handbench import __version__
+from handbench.api.errors import ErrorBody, install_error_handlers
+from handbench.api.jobs import Jobs
+from handbench.api.routes import runs, sessions, tune
+from handbench.api.settings import Settings
+from handbench.api.storage import Store
+
+__all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
+
+SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulated" / "S01"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings()
+    app = FastAPI(title="handbench", version=__version__,
+                  description="IMU sensing-glove hand pose reconstruction: sessions, processing runs, live tuning.")
+    app.state.settings = settings
+    app.state.store = Store(settings.data_dir)
+    app.state.jobs = Jobs(app.state.store)
+    install_error_handlers(app)
+    for r in (sessions.router, runs.router, tune.router):
+        app.include_router(r)
+
+    @app.get("/api/health", tags=["meta"])
+    def health() -> dict:
+        return {"status": "ok", "version": __version__}
+
+    if settings.access_token:
+        token = settings.access_token.encode()
+
+        @app.middleware("http")
+        async def require_token(request: Request, call_next):
+            given = request.headers.get("authorization", "")
+            ok = given.startswith("Bearer ") and hmac.compare_digest(given[7:].encode(), token)
+            if not ok and request.url.path != "/api/health" and request.method != "OPTIONS":
+                return JSONResponse(status_code=401, content=ErrorBody(
+                    code="unauthorized", message="missing or wrong access token (Authorization: Bearer …)").model_dump())
+            return await call_next(request)
+
+    if settings.cors_origin:
+        app.add_middleware(CORSMiddleware, allow_origins=[settings.cors_origin], allow_methods=["*"],
+                           allow_headers=["*"])
+    if settings.import_sample and not app.state.store.sessions() and SAMPLE_SESSION.is_dir():
+        sessions.import_session(app.state.store, SAMPLE_SESSION)
+    return app
+
+
+def write_openapi(path: str | Path) -> Path:
+    """The schema the frontend's client is generated from (``shared/openapi.json``)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        schema = create_app(Settings(data_dir=Path(tmp), import_sample=False)).openapi()
+    path = Path(path)
+    path.write_text(json.dumps(schema, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return path

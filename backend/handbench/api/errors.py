@@ -1,0 +1,41 @@
+"""Every invalid request gets a 4xx JSON body ``{code, message, field}`` naming the problem."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+__all__ = ["ApiError", "ErrorBody", "install_error_handlers"]
+
+
+class ErrorBody(BaseModel):
+    code: str
+    message: str
+    field: str | None = None
+
+
+class ApiError(Exception):
+    def __init__(self, status: int, code: str, message: str, field: str | None = None):
+        self.status, self.code, self.message, self.field = status, code, message, field
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ApiError)
+    async def _api(_: Request, e: ApiError):
+        return JSONResponse(status_code=e.status, content=ErrorBody(code=e.code, message=e.message, field=e.field).model_dump())
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_: Request, e: RequestValidationError):
+        err = e.errors()[0] if e.errors() else {"loc": (), "msg": "invalid request"}
+        field = ".".join(str(x) for x in err.get("loc", ()) if x not in ("body", "query", "path"))
+        return JSONResponse(status_code=422, content=ErrorBody(code="invalid_request", message=str(err.get("msg")),
+                                                               field=field or None).model_dump())
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, e: StarletteHTTPException):
+        return JSONResponse(status_code=e.status_code, content=ErrorBody(
+            code={404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(e.status_code, "http_error"),
+            message=str(e.detail)).model_dump())

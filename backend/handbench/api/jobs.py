@@ -1,0 +1,87 @@
+"""Processing runs in background threads, with progress and cancellation, and one cached
+:class:`~handbench.pipeline.Evaluator` per session for the live-tuning path."""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+
+from handbench.pipeline import Evaluator
+
+__all__ = ["Jobs", "Cancelled"]
+
+
+class Cancelled(Exception):
+    pass
+
+
+class Jobs:
+    def __init__(self, store):
+        self.store = store
+        self._cancel: dict[str, threading.Event] = {}
+        self._evaluators: dict[str, Evaluator] = {}
+        self._locks: dict[str, threading.Lock] = {}
+        self._guard = threading.Lock()
+
+    def _lock_for(self, sid: str) -> threading.Lock:
+        with self._guard:
+            return self._locks.setdefault(sid, threading.Lock())
+
+    def evaluator(self, sid: str, method: str = "anatomical") -> Evaluator:
+        key = f"{sid}:{method}"
+        with self._lock_for(sid):
+            if key not in self._evaluators:
+                self._evaluators[key] = Evaluator(self.store.session_dir(sid), method=method)
+            return self._evaluators[key]
+
+    def forget(self, sid: str) -> None:
+        with self._guard:
+            for k in [k for k in self._evaluators if k.startswith(f"{sid}:")]:
+                del self._evaluators[k]
+
+    def start(self, sid: str, params: dict) -> str:
+        rid = self.store.add_run(sid, params)
+        self._cancel[rid] = threading.Event()
+        threading.Thread(target=self._work, args=(rid, sid, params), daemon=True, name=f"run-{rid}").start()
+        return rid
+
+    def cancel(self, rid: str) -> None:
+        ev = self._cancel.get(rid)
+        if ev is not None:
+            ev.set()
+
+    def _work(self, rid: str, sid: str, params: dict) -> None:
+        filters = params["filters"]
+        steps = ["calibration"] + list(filters)
+        done = {"n": 0}
+        stop = self._cancel[rid]
+
+        def progress(step: str) -> None:
+            if stop.is_set():
+                raise Cancelled()
+            done["n"] = min(done["n"] + 1, len(steps))
+            nxt = steps[done["n"]] if done["n"] < len(steps) else "metrics"
+            self.store.update_run(rid, progress=done["n"] / (len(steps) + 1), step=nxt)
+
+        try:
+            self.store.update_run(rid, status="running", step="calibration", progress=0.0)
+            ev = self.evaluator(sid, params["method"])
+            progress("calibration")
+            ev._progress = progress
+            with self._lock_for(sid):
+                result = ev.evaluate(filters, params["overrides"], traces=False)
+            if stop.is_set():
+                raise Cancelled()
+            self.store.save_result(rid, result)
+            self.store.update_run(rid, status="done", progress=1.0, step="done", finished=time.time())
+        except Cancelled:
+            self.store.update_run(rid, status="cancelled", step="cancelled", finished=time.time())
+        except ValueError as e:
+            self.store.update_run(rid, status="failed", step="failed", error=str(e), finished=time.time())
+        except Exception as e:  # keep the server alive; the run says what went wrong
+            traceback.print_exc()
+            self.store.update_run(rid, status="failed", step="failed", error=f"{type(e).__name__}: {e}",
+                                  finished=time.time())
+        finally:
+            self._cancel.pop(rid, None)

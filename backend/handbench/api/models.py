@@ -1,0 +1,57 @@
+"""Request and response bodies (the OpenAPI schema the frontend's client is generated from)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+FilterName = Literal["ekf", "gncf", "madgwick"]
+
+
+class RecordingInfo(BaseModel):
+    id: str
+    kind: str
+    duration_s: float
+    events: int
+    has_vicon: bool
+
+
+class SessionInfo(BaseModel):
+    id: str
+    subject: str
+    created: float
+    hand_length_m: float
+    sensors: list[str]
+    recordings: list[RecordingInfo]
+
+
+class RunRequest(BaseModel):
+    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=1)
+    overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
+        default_factory=dict, description="gains per filter, e.g. {\"madgwick\": {\"beta\": 0.05}}")
+    method: Literal["anatomical", "paper"] = "anatomical"
+
+
+class RunInfo(BaseModel):
+    id: str
+    session_id: str
+    status: Literal["queued", "running", "done", "failed", "cancelled"]
+    params: RunRequest
+    progress: float
+    step: str
+    created: float
+    finished: float | None = None
+    error: str | None = None
+
+
+class TuneRequest(BaseModel):
+    filter: FilterName
+    params: dict[str, float | bool | int] = Field(default_factory=dict, description="gains to change")
+    recording: str
+
+
+class TuneResult(BaseModel):
+    params: dict
+    metrics: dict
+    traces: dict

@@ -1,0 +1,94 @@
+"""Processing runs: start with parameters, progress (polled or streamed as server-sent events),
+cancel, result."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+from fastapi import APIRouter, Request
+from fastapi.responses import StreamingResponse
+
+from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.models import RunInfo, RunRequest
+from handbench.filters import make_params
+
+router = APIRouter(tags=["runs"])
+ERRORS = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+
+
+def _run_or_404(request: Request, run_id: str) -> dict:
+    r = request.app.state.store.run(run_id)
+    if r is None:
+        raise ApiError(404, "not_found", f"no run {run_id!r}", "run_id")
+    return r
+
+
+@router.post("/api/sessions/{session_id}/runs", response_model=RunInfo, status_code=202, responses=ERRORS)
+def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
+    store = request.app.state.store
+    if store.session(session_id) is None:
+        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    for name, gains in body.overrides.items():
+        if name not in body.filters:
+            raise ApiError(422, "invalid_request", f"gains given for {name}, which is not among filters", "overrides")
+        try:
+            make_params(name, gains)
+        except ValueError as e:
+            raise ApiError(422, "invalid_gain", str(e), f"overrides.{name}") from None
+    rid = request.app.state.jobs.start(session_id, body.model_dump())
+    return RunInfo(**store.run(rid))
+
+
+@router.get("/api/sessions/{session_id}/runs", response_model=list[RunInfo], responses=ERRORS)
+def list_runs(request: Request, session_id: str) -> list[RunInfo]:
+    store = request.app.state.store
+    if store.session(session_id) is None:
+        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    return [RunInfo(**r) for r in store.runs(session_id)]
+
+
+@router.get("/api/runs/{run_id}", response_model=RunInfo, responses=ERRORS)
+def get_run(request: Request, run_id: str) -> RunInfo:
+    return RunInfo(**_run_or_404(request, run_id))
+
+
+@router.post("/api/runs/{run_id}/cancel", response_model=RunInfo, responses=ERRORS)
+def cancel_run(request: Request, run_id: str) -> RunInfo:
+    r = _run_or_404(request, run_id)
+    if r["status"] in ("queued", "running"):
+        request.app.state.jobs.cancel(run_id)
+    return RunInfo(**request.app.state.store.run(run_id))
+
+
+@router.get("/api/runs/{run_id}/events", responses={**ERRORS, 200: {"content": {"text/event-stream": {}}}})
+async def run_events(request: Request, run_id: str):
+    """Server-sent events: one ``progress`` event per change, then ``end`` (bounded: 30 min)."""
+    _run_or_404(request, run_id)
+    store = request.app.state.store
+
+    async def stream():
+        last = None
+        for _ in range(30 * 60 * 10):
+            r = store.run(run_id)
+            if r is None:
+                break
+            state = (r["status"], r["step"], r["progress"])
+            if state != last:
+                yield f"event: progress\ndata: {json.dumps(r)}\n\n"
+                last = state
+            if r["status"] in ("done", "failed", "cancelled"):
+                yield f"event: end\ndata: {json.dumps(r)}\n\n"
+                break
+            await asyncio.sleep(0.1)
+
+    return StreamingResponse(stream(), media_type="text/event-stream")
+
+
+@router.get("/api/runs/{run_id}/result", responses=ERRORS)
+def run_result(request: Request, run_id: str) -> dict:
+    """Every metric per algorithm, the synchronisation and the provenance of a finished run."""
+    r = _run_or_404(request, run_id)
+    if r["status"] != "done":
+        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
+    return request.app.state.store.result(run_id)

@@ -1,0 +1,27 @@
+"""Live re-tuning: one filter with new gains on one recording (the dashboard's slider path)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.models import TuneRequest, TuneResult
+
+router = APIRouter(tags=["tune"])
+
+
+@router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
+             responses={404: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
+    store, jobs = request.app.state.store, request.app.state.jobs
+    s = store.session(session_id)
+    if s is None:
+        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    if body.recording not in {r["id"] for r in s["recordings"]}:
+        raise ApiError(404, "not_found", f"session {session_id} has no recording {body.recording!r}", "recording")
+    ev = jobs.evaluator(session_id)
+    try:
+        out = ev.tune(body.filter, body.params, body.recording)
+    except ValueError as e:
+        raise ApiError(422, "invalid_gain", str(e), "params") from None
+    return TuneResult(**out)

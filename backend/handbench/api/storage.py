@@ -1,0 +1,113 @@
+"""Storage: SQLite (WAL) for metadata, a file store under the data directory for sessions and
+results.  Files are written to a temporary name and renamed; a session folder appears only once
+it is complete, so a server killed mid-upload leaves every stored session intact."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sqlite3
+import threading
+import time
+import uuid
+from pathlib import Path
+
+__all__ = ["Store"]
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+  id TEXT PRIMARY KEY, subject TEXT NOT NULL, created REAL NOT NULL, summary TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+  id TEXT PRIMARY KEY, session_id TEXT NOT NULL, status TEXT NOT NULL, params TEXT NOT NULL,
+  progress REAL NOT NULL, step TEXT NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
+"""
+
+
+class Store:
+    def __init__(self, data_dir: Path):
+        self.root = Path(data_dir)
+        (self.root / "sessions").mkdir(parents=True, exist_ok=True)
+        (self.root / "results").mkdir(parents=True, exist_ok=True)
+        (self.root / "tmp").mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.root / "handbench.sqlite3", check_same_thread=False, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.executescript(_SCHEMA)
+        # a run that was running when the server stopped did not finish: mark it failed
+        self._db.execute("UPDATE runs SET status='failed', error='interrupted: the server stopped during the run', "
+                         "finished=? WHERE status IN ('queued','running')", (time.time(),))
+        shutil.rmtree(self.root / "tmp", ignore_errors=True)
+        (self.root / "tmp").mkdir()
+
+    # ---- helpers -------------------------------------------------------------------------
+    def _q(self, sql: str, args=()):
+        with self._lock:
+            return self._db.execute(sql, args).fetchall()
+
+    def tmpdir(self) -> Path:
+        p = self.root / "tmp" / uuid.uuid4().hex
+        p.mkdir()
+        return p
+
+    def session_dir(self, sid: str) -> Path:
+        return self.root / "sessions" / sid
+
+    # ---- sessions ------------------------------------------------------------------------
+    def add_session(self, staged: Path, subject: str, summary: dict) -> str:
+        sid = uuid.uuid4().hex[:12]
+        os.replace(staged, self.session_dir(sid))  # atomic: the folder appears complete
+        self._q("INSERT INTO sessions VALUES (?,?,?,?)", (sid, subject, time.time(), json.dumps(summary)))
+        return sid
+
+    def sessions(self) -> list[dict]:
+        return [self._row_session(r) for r in self._q("SELECT * FROM sessions ORDER BY created")]
+
+    def session(self, sid: str) -> dict | None:
+        rows = self._q("SELECT * FROM sessions WHERE id=?", (sid,))
+        return self._row_session(rows[0]) if rows else None
+
+    @staticmethod
+    def _row_session(r) -> dict:
+        return {"id": r[0], "subject": r[1], "created": r[2], **json.loads(r[3])}
+
+    def delete_session(self, sid: str) -> None:
+        self._q("DELETE FROM sessions WHERE id=?", (sid,))
+        self._q("DELETE FROM runs WHERE session_id=?", (sid,))
+        target = self.session_dir(sid)
+        if target.exists():
+            trash = self.root / "tmp" / f"deleted-{sid}"
+            os.replace(target, trash)
+            shutil.rmtree(trash, ignore_errors=True)
+
+    # ---- runs ----------------------------------------------------------------------------
+    def add_run(self, sid: str, params: dict) -> str:
+        rid = uuid.uuid4().hex[:12]
+        self._q("INSERT INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
+                (rid, sid, "queued", json.dumps(params), 0.0, "queued", time.time(), None, None))
+        return rid
+
+    def update_run(self, rid: str, **fields) -> None:
+        cols = ", ".join(f"{k}=?" for k in fields)
+        self._q(f"UPDATE runs SET {cols} WHERE id=?", (*fields.values(), rid))
+
+    def run(self, rid: str) -> dict | None:
+        rows = self._q("SELECT * FROM runs WHERE id=?", (rid,))
+        if not rows:
+            return None
+        r = rows[0]
+        return {"id": r[0], "session_id": r[1], "status": r[2], "params": json.loads(r[3]), "progress": r[4],
+                "step": r[5], "created": r[6], "finished": r[7], "error": r[8]}
+
+    def runs(self, sid: str) -> list[dict]:
+        return [self.run(r[0]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,))]
+
+    def save_result(self, rid: str, result: dict) -> None:
+        path = self.root / "results" / f"{rid}.json"
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(result), encoding="utf-8")
+        os.replace(tmp, path)
+
+    def result(self, rid: str) -> dict | None:
+        path = self.root / "results" / f"{rid}.json"
+        return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None

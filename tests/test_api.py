@@ -1,0 +1,176 @@
+"""The service: sessions, runs with streamed progress, live tuning, errors, access, storage."""
+
+import io
+import json
+import shutil
+import sqlite3
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from handbench.api.app import SAMPLE_SESSION, create_app
+from handbench.api.settings import Settings
+from handbench.api.storage import Store
+
+from conftest import ROOT
+
+
+def zip_of(folder: Path) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file() and p.name != "calibration.json":
+                z.write(p, Path("S01") / p.relative_to(folder))
+    return buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def sample_zip():
+    return zip_of(SAMPLE_SESSION)
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data")))
+    with TestClient(app) as c:
+        yield c
+
+
+def wait(client, run_id, timeout=180):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        r = client.get(f"/api/runs/{run_id}").json()
+        if r["status"] in ("done", "failed", "cancelled"):
+            return r
+        time.sleep(0.2)
+    raise AssertionError("run did not finish")
+
+
+def test_first_start_imports_the_sample(client):
+    s = client.get("/api/sessions").json()
+    assert len(s) == 1 and s[0]["subject"] == "S01" and len(s[0]["recordings"]) == 7
+
+
+def test_upload_get_delete(client, sample_zip):
+    r = client.post("/api/sessions", files={"file": ("S01.zip", sample_zip, "application/zip")})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert client.get(f"/api/sessions/{sid}").json()["hand_length_m"] > 0.1
+    assert client.delete(f"/api/sessions/{sid}").status_code == 204
+    r = client.get(f"/api/sessions/{sid}")
+    assert r.status_code == 404 and r.json() == {"code": "not_found", "message": f"no session {sid!r}", "field": "session_id"}
+
+
+def test_bad_uploads_are_4xx_and_lose_nothing(client, sample_zip, tmp_path):
+    before = client.get("/api/sessions").json()
+    r = client.post("/api/sessions", files={"file": ("x.zip", b"not a zip", "application/zip")})
+    assert r.status_code == 400 and r.json()["code"] == "not_a_zip"
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("../../evil.txt", "x")
+        z.writestr("session.json", "{}")
+    r = client.post("/api/sessions", files={"file": ("evil.zip", buf.getvalue(), "application/zip")})
+    assert r.status_code == 422 and "unsafe path" in r.json()["message"]
+    # a session whose glove file is missing
+    broken = tmp_path / "S01"
+    shutil.copytree(SAMPLE_SESSION, broken)
+    (broken / "glove" / "static_grasps.parquet").unlink()
+    r = client.post("/api/sessions", files={"file": ("b.zip", zip_of(broken), "application/zip")})
+    assert r.status_code == 422 and r.json()["code"] == "invalid_session"
+    assert "glove/static_grasps.parquet: file: missing file" in r.json()["message"]
+    r = client.post("/api/sessions")
+    assert r.status_code == 422 and r.json()["field"] == "file"
+    assert client.get("/api/sessions").json() == before
+
+
+def test_run_with_streamed_progress_and_result(client):
+    sid = client.get("/api/sessions").json()[0]["id"]
+    r = client.post(f"/api/sessions/{sid}/runs", json={"filters": ["madgwick", "ekf"],
+                                                      "overrides": {"madgwick": {"beta": 0.05}}})
+    assert r.status_code == 202, r.text
+    rid = r.json()["id"]
+    events = []
+    with client.stream("GET", f"/api/runs/{rid}/events") as s:
+        for line in s.iter_lines():
+            if line.startswith("event:"):
+                events.append(line.split(":", 1)[1].strip())
+            if events and events[-1] == "end":
+                break
+    assert events[0] == "progress" and events[-1] == "end" and events.count("progress") >= 2
+    run = wait(client, rid)
+    assert run["status"] == "done" and run["progress"] == 1.0
+    res = client.get(f"/api/runs/{rid}/result").json()
+    assert res["algorithms"]["madgwick"]["params"]["beta"] == 0.05
+    assert set(res["algorithms"]) == {"madgwick", "ekf"}
+    assert [x["id"] for x in client.get(f"/api/sessions/{sid}/runs").json()][-1] == rid
+
+
+def test_bad_run_requests(client):
+    sid = client.get("/api/sessions").json()[0]["id"]
+    r = client.post(f"/api/sessions/{sid}/runs", json={"overrides": {"madgwick": {"beta": -1}}})
+    assert r.status_code == 422 and r.json()["code"] == "invalid_gain" and "beta must be" in r.json()["message"]
+    r = client.post(f"/api/sessions/{sid}/runs", json={"filters": ["kalman"]})
+    assert r.status_code == 422 and r.json()["field"] == "filters.0"
+    assert client.post("/api/sessions/nope/runs", json={}).status_code == 404
+    assert client.get("/api/runs/nope/result").status_code == 404
+
+
+def test_cancel(client):
+    sid = client.get("/api/sessions").json()[0]["id"]
+    rid = client.post(f"/api/sessions/{sid}/runs", json={"filters": ["gncf"], "method": "paper"}).json()["id"]
+    client.post(f"/api/runs/{rid}/cancel")
+    run = wait(client, rid)
+    assert run["status"] == "cancelled"
+    r = client.get(f"/api/runs/{rid}/result")
+    assert r.status_code == 409 and r.json()["code"] == "not_ready"
+
+
+def test_tune(client):
+    sid = client.get("/api/sessions").json()[0]["id"]
+    r = client.post(f"/api/sessions/{sid}/tune", json={"filter": "madgwick", "params": {"beta": 0.08},
+                                                       "recording": "circular_pointing"})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["params"]["beta"] == 0.08 and body["metrics"]["pointing_rmse_deg"] > 0
+    assert len(body["traces"]["t_s"]) == len(body["traces"]["imu_deg"])
+    r = client.post(f"/api/sessions/{sid}/tune", json={"filter": "madgwick", "params": {"betta": 1}, "recording": "circular_pointing"})
+    assert r.status_code == 422 and "unknown parameter" in r.json()["message"]
+    r = client.post(f"/api/sessions/{sid}/tune", json={"filter": "madgwick", "recording": "nope"})
+    assert r.status_code == 404 and r.json()["field"] == "recording"
+
+
+def test_access_token_and_cors(tmp_path):
+    app = create_app(Settings(data_dir=tmp_path, access_token="s3cret", cors_origin="http://localhost:5173",
+                              import_sample=False))
+    with TestClient(app) as c:
+        r = c.get("/api/sessions")
+        assert r.status_code == 401 and r.json()["code"] == "unauthorized"
+        assert c.get("/api/sessions", headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert c.get("/api/sessions", headers={"Authorization": "Bearer s3cret"}).json() == []
+        r = c.options("/api/sessions", headers={"Origin": "http://localhost:5173", "Access-Control-Request-Method": "GET"})
+        assert r.headers.get("access-control-allow-origin") == "http://localhost:5173"
+        r = c.options("/api/sessions", headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "GET"})
+        assert "access-control-allow-origin" not in r.headers
+    assert Settings().host == "127.0.0.1"
+
+
+def test_interrupted_run_is_marked_failed(tmp_path):
+    store = Store(tmp_path)
+    rid = store.add_run("sid", {"filters": ["ekf"]})
+    store.update_run(rid, status="running")
+    again = Store(tmp_path)  # the server restarted
+    r = again.run(rid)
+    assert r["status"] == "failed" and "interrupted" in r["error"]
+    assert sqlite3.connect(tmp_path / "handbench.sqlite3").execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_openapi_schema_is_committed_and_current():
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        schema = create_app(Settings(data_dir=Path(tmp), import_sample=False)).openapi()
+    committed = json.loads((ROOT / "shared" / "openapi.json").read_text())
+    assert committed == json.loads(json.dumps(schema)), "shared/openapi.json drifted: run write_openapi"
