@@ -20,7 +20,7 @@ schema = schema.exclude(path="/api/sessions", method="POST").exclude(path_regex=
 
 
 @schema.parametrize()
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 def test_no_server_errors(case):
     if "session_id" in (case.path_parameters or {}) and case.path_parameters["session_id"] == "known":
         case.path_parameters["session_id"] = SID

@@ -37,5 +37,6 @@ def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, e: StarletteHTTPException):
         return JSONResponse(status_code=e.status_code, content=ErrorBody(
-            code={404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(e.status_code, "http_error"),
+            code={400: "invalid_body", 404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
+                e.status_code, "http_error"),
             message=str(e.detail)).model_dump())

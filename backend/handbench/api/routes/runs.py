@@ -14,7 +14,7 @@ from handbench.api.models import RunInfo, RunRequest
 from handbench.filters import make_params
 
 router = APIRouter(tags=["runs"])
-ERRORS = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+ERRORS = {400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
 
 
 def _run_or_404(request: Request, run_id: str) -> dict:

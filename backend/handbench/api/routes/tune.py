@@ -11,7 +11,7 @@ router = APIRouter(tags=["tune"])
 
 
 @router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
-             responses={404: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+             responses={400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 422: {"model": ErrorBody}})
 def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
     store, jobs = request.app.state.store, request.app.state.jobs
     s = store.session(session_id)
