@@ -1,0 +1,94 @@
+"""Service performance on loopback: ``tune`` (Madgwick, a 100 s 18-sensor recording) under 10
+concurrent clients — target p95 < 150 ms — and upload + full processing of the sample session —
+target < 15 s.  Starts a real uvicorn server on an ephemeral loopback port, bounded in requests
+and time, and stops it.
+
+    .venv/bin/python bench/api.py [--requests 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import socket
+import statistics
+import tempfile
+import threading
+import time
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import httpx
+import uvicorn
+
+from handbench.api.app import SAMPLE_SESSION, create_app
+from handbench.api.settings import Settings
+from handbench.simulate.session import write_subject
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def zip_of(folder: Path) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file() and p.name != "calibration.json":
+                z.write(p, Path(folder.name) / p.relative_to(folder))
+    return buf.getvalue()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--requests", type=int, default=100)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        # a ≈ 100 s recording: the full protocol's repeatability_flat (≈ 125 s)
+        root = write_subject(Path(tmp) / "sim", 0, 7, "full")
+        port = free_port()
+        app = create_app(Settings(data_dir=Path(tmp) / "data", import_sample=False))
+        server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+        th = threading.Thread(target=server.run, daemon=True)
+        th.start()
+        while not server.started:
+            time.sleep(0.05)
+        base = f"http://127.0.0.1:{port}"
+        with httpx.Client(base_url=base, timeout=120) as c:
+            t0 = time.perf_counter()
+            sid = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")}).json()["id"]
+            rid = c.post(f"/api/sessions/{sid}/runs", json={}).json()["id"]
+            while c.get(f"/api/runs/{rid}").json()["status"] not in ("done", "failed", "cancelled"):
+                time.sleep(0.1)
+            t_sample = time.perf_counter() - t0
+            status = c.get(f"/api/runs/{rid}").json()["status"]
+            print(f"upload + full processing of the sample session: {t_sample:.2f} s ({status})   "
+                  f"target < 15 s: {'met' if t_sample < 15 and status == 'done' else 'NOT met'}")
+            sid_full = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(root), "application/zip")}).json()["id"]
+            rec = "repeatability_flat"
+            dur = next(r["duration_s"] for r in c.get(f"/api/sessions/{sid_full}").json()["recordings"] if r["id"] == rec)
+            c.post(f"/api/sessions/{sid_full}/tune", json={"filter": "madgwick", "params": {"beta": 0.05}, "recording": rec})
+
+        def one(i):
+            with httpx.Client(base_url=base, timeout=60) as cc:
+                t = time.perf_counter()
+                r = cc.post(f"/api/sessions/{sid_full}/tune",
+                            json={"filter": "madgwick", "params": {"beta": 0.02 + 0.001 * i}, "recording": rec})
+                r.raise_for_status()
+                return time.perf_counter() - t
+
+        with ThreadPoolExecutor(max_workers=10) as ex:
+            lat = sorted(ex.map(one, range(args.requests)))
+        p95 = lat[int(0.95 * (len(lat) - 1))]
+        print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {args.requests} requests from 10 concurrent "
+              f"clients: median {1000 * statistics.median(lat):.0f} ms, p95 {1000 * p95:.0f} ms   "
+              f"target p95 < 150 ms: {'met' if p95 < 0.15 else 'NOT met'}")
+        server.should_exit = True
+        th.join(timeout=10)
+
+
+if __name__ == "__main__":
+    main()
