@@ -187,3 +187,15 @@ def test_evaluate_cli(tmp_path, capsys):
     assert main(["evaluate", str(root), "--set", "vqf.gain=1"]) == 2
     assert "unknown filter 'vqf'" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--filters", "ekf", "--set", "madgwick.beta=1"]) == 2
+
+
+def test_tune_keeps_memory_bounded(evaluated):
+    from handbench.pipeline import _TUNE_KEEP
+
+    ev, _ = evaluated
+    before = len(ev._orient)
+    for i in range(_TUNE_KEEP + 5):
+        out = ev.tune("madgwick", {"beta": 0.01 + 0.01 * i}, "circular_pointing")
+        assert out["params"]["beta"] == pytest.approx(0.01 + 0.01 * i)
+    assert len(ev._orient) <= before + _TUNE_KEEP
+    assert ("madgwick", make_params("madgwick"), "circular_pointing") in ev._orient  # the paper's gains stay

@@ -101,6 +101,7 @@ TABLE_II_FIELDS = ("repeat_flat_range_deg", "repeat_flat_sd_deg", "repeat_clench
 _CUTOFF_HZ = {"static_grasps": 1.5, "circular_pointing": 3.0}  # paper §II.B.2
 _SYNC_FILTER = "madgwick"  # the synchronisation uses one fixed reference: Madgwick at the paper's gains
 _DRIFT_MIN_S = 180.0  # shortest VICON recording on which the clock drift is measured
+_TUNE_KEEP = 8  # tuned (filter, gains, recording) results kept in memory
 
 
 def _finger_flexion_dofs(joint_names):
@@ -115,7 +116,7 @@ class Evaluator:
     roll angles) for the IMU joint angles."""
 
     def __init__(self, session_path: str | Path, *, method: str = "anatomical", progress=None):
-        import numpy as np  # noqa: F401  (keeps module import light for the CLI)
+        from collections import OrderedDict
 
         from handbench.io.session import load_session
         from handbench.model.hand import load_hand_model
@@ -133,6 +134,7 @@ class Evaluator:
         self._optical: dict = {}
         self._offset: dict = {}
         self._baseline = None
+        self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
 
     # ---- cached steps -------------------------------------------------------------------
     def glove(self, rec_id: str):
@@ -356,9 +358,19 @@ class Evaluator:
         """The live-slider path: one filter with new gains on one recording — its traces and the
         metrics that recording gives.  Everything else comes from the caches."""
         params = make_params(filter_name, overrides)
+        key = (filter_name, params, rec_id)
         self.orientations(filter_name, params, rec_id, threads=2)
-        return {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
-                "traces": self.traces(filter_name, params, rec_id)}
+        out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
+               "traces": self.traces(filter_name, params, rec_id)}
+        # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
+        self._tuned[key] = None
+        self._tuned.move_to_end(key)
+        while len(self._tuned) > _TUNE_KEEP:
+            old, _ = self._tuned.popitem(last=False)
+            if old[1] != make_params(old[0]):  # the paper's gains stay: evaluate() uses them
+                self._orient.pop(old, None)
+                self._angles.pop(old, None)
+        return out
 
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
         """IMU and optical joint angles (deg) of one recording on a common glove-time grid."""
