@@ -2,8 +2,7 @@
 
 Thresholds are the issue's: accelerometer scale < 0.1 %, misalignment < 0.1°, bias < 0.01 m/s²;
 gyroscope scale < 0.3 %, bias < 0.05 °/s; field-norm spread after the fit < 1 %; sensor-to-segment
-axes < 1°.  Where a protocol limit sets the error (the hand units' z axes) the test computes the
-expected error from the truth instead of loosening a tolerance.
+axes < 1°, and each x axis off by exactly the tilt its segment had in the static posture.
 """
 
 import dataclasses
@@ -87,13 +86,7 @@ def test_anatomical_axes_against_truth(calibrated):
         tilt = np.degrees(np.arccos(up_in_seg[0] / np.linalg.norm(up_in_seg)))
         assert x_err < 1.0
         assert abs(x_err - tilt) < 0.05
-        if s.startswith("H_"):
-            # a hand unit's z is its fingers' MCP axis: off by their mean resting abduction
-            fingers = {"H_IM": "IM", "H_T": "IM", "H_RL": "MR"}[s]
-            abd = np.mean([t["joint_angles_rad"][sel, model.joint_index(f"{f}_MCP_abd")].mean() for f in fingers])
-            assert abs(z_err - abs(np.degrees(abd))) < 0.3
-        else:
-            assert z_err < 1.0
+        assert z_err < 1.0  # hand units from the wrist flexions, thumb through the eight-shaped movement
 
 
 def end_to_end_errors(session, cal):
@@ -128,7 +121,7 @@ def end_to_end_errors(session, cal):
 
 def test_calibrated_data_give_smaller_joint_angle_errors(calibrated):
     """Measured on this subject (seed 5, full protocol): raw → calibrated mean absolute flexion
-    error Madgwick 51.8° → 4.5°, GN+CF 63.8° → 19.0°, EKF 25.0° → 4.5°.  The raw data carry the
+    error Madgwick 53.0° → 4.2°, GN+CF 61.8° → 13.3°, EKF 27.3° → 3.5°.  The raw data carry the
     sensors' 1.5 °/s gyro bias (heading of the sensors without magnetometer drifts), 1 % scale
     and a few degrees of mounting error.  GN+CF gains least: it has no bias state, so its sensors
     without magnetometer keep drifting in heading on what bias is left.  Required: at least 3×

@@ -12,7 +12,9 @@ Segment frames (``shared/hand_model.json``): x dorsal, y distal, z radial = the 
   (gravity is the sharper estimate; Gram–Schmidt keeps it).
 
 The paper leaves open the z axes of the thumb's metacarpal and proximal phalanx and of the hand
-units.  handbench takes them from the eight-shaped movement, during which the hand is rigid: the
+units.  For the hand units handbench adds wrist flexions to the protocol (event ``wrist_flexion``:
+the hand turns about its own z) and applies eq. 5 to them; without that movement, and for the
+thumb, it uses the eight-shaped movement, during which the hand is rigid: the
 same angular velocity is seen in every sensor's frame, so ``ω_a = R_ab ω_b`` gives each sensor's
 orientation relative to the others (Kabsch/Wahba via SVD).  The thumb's MCP and IP joints are
 hinges about z, so the thumb's three z axes coincide: ``z_TPRX = R z_TDST``, ``z_TMCP = R z_TPRX``.
@@ -132,8 +134,14 @@ def calibrate_anatomical(sensors: list[str], t_s: np.ndarray, acc: np.ndarray, g
             r, _ = rel(s, frm)
             z[index[s]] = r @ z[index[frm]]
             src[index[s]] = f"z of {frm} through the eight-shaped movement (hinge)"
+    wrist = _event(events, "wrist_flexion")
     for unit, fingers in _HAND_FINGERS.items():
         if unit not in index:
+            continue
+        if wrist is not None:
+            z[index[unit]] = _axis_from_rotation(gyr[index[unit], sel(t_s, wrist, 0.0)], min_rate,
+                                                 f"sensor {unit}: ", "wrist_flexion")
+            src[index[unit]] = "eq. 5, wrist flexion"
             continue
         zs = []
         for f in fingers:

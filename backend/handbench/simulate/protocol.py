@@ -156,6 +156,16 @@ def build_protocol(model: HandModel, *, rng: np.random.Generator, protocol: str,
         mcp_flexed[j] = posture("mcp_flexed")[j] + np.radians(rng.normal(0, 5))
     _flexions(tl, mcp_flexed, flat, counts.flexion_reps, 0.8, "mcp_flexion")
     tl.hold(1.5, flat)
+    # wrist flexions, forearm on the table: the hand turns about its own z axis.  Not in the
+    # paper's protocol, which leaves the hand units' z axes open (handbench's addition).
+    t_w = tl.t
+    for _ in range(counts.flexion_reps):
+        tl.move(0.8)
+        tl.hold(0.2, flat, q=tilt((0.0, 0.0, 35.0)))
+        tl.move(0.8)
+        tl.hold(0.2, flat)
+    tl.events.append({"name": "wrist_flexion", "start_s": round(t_w, 4), "end_s": round(tl.t, 4)})
+    tl.hold(1.5, flat)
     t8 = tl.t
     tl.hold(5.0, flat, event="eight_shape")
     tl.hold(1.5, flat)
