@@ -174,3 +174,17 @@ def test_openapi_schema_is_committed_and_current():
         schema = create_app(Settings(data_dir=Path(tmp), import_sample=False)).openapi()
     committed = json.loads((ROOT / "shared" / "openapi.json").read_text())
     assert committed == json.loads(json.dumps(schema)), "shared/openapi.json drifted: run write_openapi"
+
+
+def test_upload_as_files_in_one_request(client):
+    files = [("files", (f"S01/{p.relative_to(SAMPLE_SESSION).as_posix()}", p.read_bytes()))
+             for p in sorted(SAMPLE_SESSION.rglob("*")) if p.is_file() and p.name != "calibration.json"]
+    r = client.post("/api/sessions", files=files)
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert client.get(f"/api/sessions/{sid}").json()["subject"] == "S01"
+    client.delete(f"/api/sessions/{sid}")
+    r = client.post("/api/sessions", files=[("files", ("../session.json", b"{}"))])
+    assert r.status_code == 422 and r.json()["code"] == "unsafe_path"
+    r = client.post("/api/sessions", files=[("files", ("glove/x.csv", b"t_s\n0\n"))])
+    assert r.status_code == 422 and "session.json" in r.json()["message"]

@@ -223,8 +223,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             bar.close()
             return _print_session_error(args.session, e)
         bar.update(1)
-        ev._progress = lambda _n: bar.update(1)
-        result = ev.evaluate(filters, overrides, traces=args.json is not None)
+        result = ev.evaluate(filters, overrides, traces=args.json is not None, progress=lambda _n: bar.update(1))
     if args.json:
         out = Path(args.json)
         tmp = out.with_name(out.name + ".tmp")

@@ -391,8 +391,11 @@ class Evaluator:
             doc["vicon_offset_s"], doc["vicon_drift"] = self.clock(rec_id)
         return doc
 
-    def evaluate(self, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *, traces: bool = True) -> dict:
-        """Every metric per algorithm, the angle traces and the provenance."""
+    def evaluate(self, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *, traces: bool = True,
+                 progress: Callable[[str], None] | None = None) -> dict:
+        """Every metric per algorithm, the angle traces and the provenance.  ``progress`` is called
+        with each filter's name when its metrics are done (default: the constructor's)."""
+        progress = progress or self._progress
         import hashlib
 
         from handbench import __version__
@@ -422,8 +425,8 @@ class Evaluator:
                 result["traces"][name] = {r.id: self.traces(name, params, r.id)
                                           for r in self.session.recordings
                                           if r.kind in ("static_grasps", "circular_pointing")}
-            if self._progress:
-                self._progress(name)
+            if progress:
+                progress(name)
         result["sync"] = {rid: {"offset_s": o, "drift": d} for rid, (o, d) in self._offset.items()}
         result["provenance"] = {"software": f"handbench {__version__}", "input_sha256": h.hexdigest(),
                                 "calibration_sha256": self.calibration.provenance["input_sha256"],

@@ -25,6 +25,8 @@ class Jobs:
         self._guard = threading.Lock()
 
     def _lock_for(self, sid: str) -> threading.Lock:
+        """Guards the creation of a session's evaluator (runs and tune calls then share it: its
+        caches take distinct keys, so they need no lock of their own)."""
         with self._guard:
             return self._locks.setdefault(sid, threading.Lock())
 
@@ -68,9 +70,7 @@ class Jobs:
             self.store.update_run(rid, status="running", step="calibration", progress=0.0)
             ev = self.evaluator(sid, params["method"])
             progress("calibration")
-            ev._progress = progress
-            with self._lock_for(sid):
-                result = ev.evaluate(filters, params["overrides"], traces=False)
+            result = ev.evaluate(filters, params["overrides"], traces=False, progress=progress)
             if stop.is_set():
                 raise Cancelled()
             self.store.save_result(rid, result)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import zipfile
+from pathlib import PurePosixPath
 
 from fastapi import APIRouter, Request, UploadFile
 
@@ -42,23 +43,49 @@ def import_session(store, src_zip_or_dir) -> str:
         shutil.rmtree(staging, ignore_errors=True)
 
 
+async def _save(upload: UploadFile, dest, budget: list[int], limit_mb: int, field: str) -> None:
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with open(dest, "wb") as f:
+        while chunk := await upload.read(1 << 20):
+            budget[0] -= len(chunk)
+            if budget[0] < 0:
+                raise ApiError(413, "too_large", f"upload larger than {limit_mb} MB", field)
+            f.write(chunk)
+
+
 @router.post("", response_model=SessionInfo, status_code=201, responses=ERRORS)
-async def upload_session(request: Request, file: UploadFile) -> SessionInfo:
-    """Upload a session as one ``.zip`` (the folder with ``session.json`` and its files)."""
+async def upload_session(request: Request, file: UploadFile | None = None,
+                         files: list[UploadFile] | None = None) -> SessionInfo:
+    """Upload a session: one ``.zip`` as ``file`` (the folder with ``session.json`` and its files),
+    or the folder's files as ``files``, each named by its path inside the folder (``session.json``,
+    ``glove/…``, ``vicon/…``), in one multipart request."""
     store, settings = request.app.state.store, request.app.state.settings
+    if (file is None) == (not files):
+        raise ApiError(422, "invalid_request", "send either one .zip as 'file' or the session's files as 'files'",
+                       "file")
     staging = store.tmpdir()
+    budget = [settings.max_upload_mb * 1024 * 1024]
     try:
-        dest = staging / "upload.zip"
-        size, limit = 0, settings.max_upload_mb * 1024 * 1024
-        with open(dest, "wb") as f:
-            while chunk := await file.read(1 << 20):
-                size += len(chunk)
-                if size > limit:
-                    raise ApiError(413, "too_large", f"upload larger than {settings.max_upload_mb} MB", "file")
-                f.write(chunk)
-        if not zipfile.is_zipfile(dest):
-            raise ApiError(400, "not_a_zip", f"{file.filename!r} is not a .zip file", "file")
-        sid = import_session(store, dest)
+        if file is not None:
+            dest = staging / "upload.zip"
+            await _save(file, dest, budget, settings.max_upload_mb, "file")
+            if not zipfile.is_zipfile(dest):
+                raise ApiError(400, "not_a_zip", f"{file.filename!r} is not a .zip file", "file")
+            sid = import_session(store, dest)
+        else:
+            root = staging / "folder"
+            names = [PurePosixPath((f.filename or "").replace("\\", "/")) for f in files]
+            bad = [str(n) for n in names if not n.parts or n.is_absolute() or ".." in n.parts]
+            if bad:
+                raise ApiError(422, "unsafe_path", f"unsafe file name(s): {', '.join(bad[:5])}", "files")
+            # a browser's folder upload prefixes every name with the folder's own name
+            parts = [n.parts for n in names]
+            if all(len(p) > 1 for p in parts) and len({p[0] for p in parts}) == 1 and \
+                    PurePosixPath(*parts[0][:1], "session.json") in names:
+                names = [PurePosixPath(*p[1:]) for p in parts]
+            for up, name in zip(files, names):
+                await _save(up, root / name, budget, settings.max_upload_mb, "files")
+            sid = import_session(store, root)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return SessionInfo(**store.session(sid))
