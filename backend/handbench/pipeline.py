@@ -439,7 +439,8 @@ class Evaluator:
 # ---------------------------------------------------------------------------------------------
 
 def find_sessions(paths) -> list[Path]:
-    """Session folders in ``paths`` (each a session, or a folder of sessions), sorted, unique."""
+    """Session folders in ``paths`` (each a session, or a folder of sessions — those sorted by
+    name), in the order given, each once."""
     found: list[Path] = []
     for p in map(Path, paths):
         if (p / "session.json").is_file():
@@ -448,7 +449,7 @@ def find_sessions(paths) -> list[Path]:
             found += sorted(q.parent for q in p.glob("*/session.json"))
         else:
             raise ValueError(f"{p}: not a session folder or a folder of sessions")
-    out = sorted(set(found))
+    out = list(dict.fromkeys(found))
     if not out:
         raise ValueError(f"no session (a folder with session.json) in {', '.join(map(str, paths))}")
     return out

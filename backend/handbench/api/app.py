@@ -14,7 +14,7 @@ from fastapi.responses import JSONResponse
 from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
-from handbench.api.routes import runs, sessions, tune
+from handbench.api.routes import runs, sessions, studies, tune
 from handbench.api.settings import Settings
 from handbench.api.storage import Store
 
@@ -31,7 +31,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.store = Store(settings.data_dir)
     app.state.jobs = Jobs(app.state.store)
     install_error_handlers(app)
-    for r in (sessions.router, runs.router, tune.router):
+    for r in (sessions.router, runs.router, tune.router, studies.router):
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"])

@@ -53,6 +53,32 @@ class Jobs:
         if ev is not None:
             ev.set()
 
+    def start_study(self, stid: str, params: dict) -> None:
+        threading.Thread(target=self._study_work, args=(stid, params), daemon=True, name=f"study-{stid}").start()
+
+    def _study_work(self, stid: str, params: dict) -> None:
+        from handbench.pipeline import run_study
+
+        sessions = params["session_ids"]
+        done = {"n": 0}
+
+        def progress(_subject: str) -> None:
+            done["n"] += 1
+            self.store.update_study(stid, progress=done["n"] / (len(sessions) + 1))
+
+        try:
+            self.store.update_study(stid, status="running")
+            study = run_study([self.store.session_dir(s) for s in sessions], params["filters"],
+                              params["overrides"], method=params["method"], progress=progress)
+            study["provenance"]["sessions"] = list(sessions)  # ids, not the store's paths
+            self.store.save_result(f"study-{stid}", study)
+            self.store.update_study(stid, status="done", progress=1.0, finished=time.time())
+        except ValueError as e:
+            self.store.update_study(stid, status="failed", error=str(e), finished=time.time())
+        except Exception as e:  # keep the server alive; the study says what went wrong
+            traceback.print_exc()
+            self.store.update_study(stid, status="failed", error=f"{type(e).__name__}: {e}", finished=time.time())
+
     def _work(self, rid: str, sid: str, params: dict) -> None:
         filters = params["filters"]
         steps = ["calibration"] + list(filters)

@@ -55,3 +55,19 @@ class TuneResult(BaseModel):
     params: dict
     metrics: dict
     traces: dict
+
+
+class StudyRequest(RunRequest):
+    name: str = Field(min_length=1, max_length=200)
+    session_ids: list[str] = Field(min_length=3, description="at least three subjects' sessions")
+
+
+class StudyInfo(BaseModel):
+    id: str
+    name: str
+    status: Literal["queued", "running", "done", "failed"]
+    params: StudyRequest
+    progress: float
+    created: float
+    finished: float | None = None
+    error: str | None = None

@@ -18,6 +18,9 @@ __all__ = ["Store"]
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
   id TEXT PRIMARY KEY, subject TEXT NOT NULL, created REAL NOT NULL, summary TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS studies (
+  id TEXT PRIMARY KEY, name TEXT NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL,
+  progress REAL NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
 CREATE TABLE IF NOT EXISTS runs (
   id TEXT PRIMARY KEY, session_id TEXT NOT NULL, status TEXT NOT NULL, params TEXT NOT NULL,
   progress REAL NOT NULL, step TEXT NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
@@ -35,8 +38,9 @@ class Store:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(_SCHEMA)
         # a run that was running when the server stopped did not finish: mark it failed
-        self._db.execute("UPDATE runs SET status='failed', error='interrupted: the server stopped during the run', "
-                         "finished=? WHERE status IN ('queued','running')", (time.time(),))
+        for table in ("runs", "studies"):
+            self._db.execute(f"UPDATE {table} SET status='failed', error='interrupted: the server stopped during the run', "
+                             "finished=? WHERE status IN ('queued','running')", (time.time(),))
         shutil.rmtree(self.root / "tmp", ignore_errors=True)
         (self.root / "tmp").mkdir()
 
@@ -101,6 +105,33 @@ class Store:
 
     def runs(self, sid: str) -> list[dict]:
         return [self.run(r[0]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,))]
+
+    # ---- studies -------------------------------------------------------------------------
+    def add_study(self, name: str, params: dict) -> str:
+        stid = uuid.uuid4().hex[:12]
+        self._q("INSERT INTO studies VALUES (?,?,?,?,?,?,?,?)", (stid, name, json.dumps(params), "queued", 0.0,
+                                                                 time.time(), None, None))
+        return stid
+
+    def update_study(self, stid: str, **fields) -> None:
+        cols = ", ".join(f"{k}=?" for k in fields)
+        self._q(f"UPDATE studies SET {cols} WHERE id=?", (*fields.values(), stid))
+
+    def study(self, stid: str) -> dict | None:
+        rows = self._q("SELECT * FROM studies WHERE id=?", (stid,))
+        if not rows:
+            return None
+        r = rows[0]
+        return {"id": r[0], "name": r[1], "params": json.loads(r[2]), "status": r[3], "progress": r[4],
+                "created": r[5], "finished": r[6], "error": r[7]}
+
+    def studies(self) -> list[dict]:
+        return [self.study(r[0]) for r in self._q("SELECT id FROM studies ORDER BY created")]
+
+    def delete_study(self, stid: str) -> None:
+        self._q("DELETE FROM studies WHERE id=?", (stid,))
+        for p in (self.root / "results").glob(f"study-{stid}*"):
+            p.unlink()
 
     def save_result(self, rid: str, result: dict) -> None:
         path = self.root / "results" / f"{rid}.json"

@@ -1,0 +1,104 @@
+"""Studies: a group of sessions evaluated together, their statistics and the comparison report."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from typing import Literal
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse, Response
+
+from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.models import StudyInfo, StudyRequest
+from handbench.filters import make_params
+
+router = APIRouter(prefix="/api/studies", tags=["studies"])
+ERRORS = {400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+
+
+def _study_or_404(request: Request, study_id: str) -> dict:
+    st = request.app.state.store.study(study_id)
+    if st is None:
+        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
+    return st
+
+
+def _result(request: Request, study_id: str) -> dict:
+    st = _study_or_404(request, study_id)
+    if st["status"] != "done":
+        raise ApiError(409, "not_ready", f"study {study_id} is {st['status']}" + (f": {st['error']}" if st["error"] else ""),
+                       "study_id")
+    return request.app.state.store.result(f"study-{study_id}")
+
+
+@router.post("", response_model=StudyInfo, status_code=202, responses=ERRORS)
+def create_study(request: Request, body: StudyRequest) -> StudyInfo:
+    store = request.app.state.store
+    unknown = [s for s in body.session_ids if store.session(s) is None]
+    if unknown:
+        raise ApiError(404, "not_found", f"no session(s) {', '.join(unknown)}", "session_ids")
+    if len(set(body.session_ids)) != len(body.session_ids):
+        raise ApiError(422, "invalid_request", "a session is listed twice", "session_ids")
+    subjects = [store.session(s)["subject"] for s in body.session_ids]
+    if len(set(subjects)) != len(subjects):
+        raise ApiError(422, "invalid_request", f"two sessions belong to the same subject ({subjects})", "session_ids")
+    for name, gains in body.overrides.items():
+        if name not in body.filters:
+            raise ApiError(422, "invalid_request", f"gains given for {name}, which is not among filters", "overrides")
+        try:
+            make_params(name, gains)
+        except ValueError as e:
+            raise ApiError(422, "invalid_gain", str(e), f"overrides.{name}") from None
+    params = body.model_dump()
+    stid = store.add_study(body.name, params)
+    request.app.state.jobs.start_study(stid, params)
+    return StudyInfo(**store.study(stid))
+
+
+@router.get("", response_model=list[StudyInfo])
+def list_studies(request: Request) -> list[StudyInfo]:
+    return [StudyInfo(**s) for s in request.app.state.store.studies()]
+
+
+@router.get("/{study_id}", response_model=StudyInfo, responses=ERRORS)
+def get_study(request: Request, study_id: str) -> StudyInfo:
+    return StudyInfo(**_study_or_404(request, study_id))
+
+
+@router.delete("/{study_id}", status_code=204, responses=ERRORS)
+def delete_study(request: Request, study_id: str) -> None:
+    _study_or_404(request, study_id)
+    request.app.state.store.delete_study(study_id)
+
+
+@router.get("/{study_id}/statistics", responses=ERRORS)
+def study_statistics(request: Request, study_id: str) -> dict:
+    """Table II per subject and the statistics of every metric."""
+    res = _result(request, study_id)
+    return {k: res[k] for k in ("algorithms", "subjects", "method", "tables", "statistics", "provenance")}
+
+
+@router.get("/{study_id}/report", responses={**ERRORS, 200: {"content": {"text/html": {}, "application/pdf": {},
+                                                                         "application/zip": {}}}})
+def study_report(request: Request, study_id: str, format: Literal["html", "pdf", "csv"] = "html"):
+    """The comparison report: a self-contained HTML file, a PDF, or a zip of CSV files and study.json."""
+    import tempfile
+    from pathlib import Path
+
+    from handbench.report import write_csv, write_html, write_json, write_pdf
+
+    res = _result(request, study_id)
+    with tempfile.TemporaryDirectory() as tmp:
+        if format == "html":
+            return HTMLResponse(write_html(res, Path(tmp) / "r.html").read_text(encoding="utf-8"))
+        if format == "pdf":
+            return Response(write_pdf(res, Path(tmp) / "r.pdf").read_bytes(), media_type="application/pdf",
+                            headers={"Content-Disposition": f'attachment; filename="study-{study_id}.pdf"'})
+        paths = write_csv(res, Path(tmp)) + [write_json(res, Path(tmp) / "study.json")]
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+            for p in paths:
+                z.write(p, p.name)
+        return Response(buf.getvalue(), media_type="application/zip",
+                        headers={"Content-Disposition": f'attachment; filename="study-{study_id}.zip"'})
