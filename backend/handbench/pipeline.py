@@ -57,7 +57,7 @@ def session_calibration(session, *, refit: bool = False, progress=None):
     """The session's calibration: read from ``calibration.json`` when it was fitted from these very
     calibration recordings (same input hash), otherwise fitted and stored (folders only)."""
     from handbench.calibration import calibrate_session, load_calibration, save_calibration
-    from handbench.calibration.session import FILE, _hash_recordings
+    from handbench.calibration.session import FILE, hash_recordings
 
     root = Path(session.root)
     if not refit and (root / FILE).is_file():
@@ -67,7 +67,7 @@ def session_calibration(session, *, refit: bool = False, progress=None):
             cal = None  # unreadable or from another version: fit again
         if cal is not None:
             recs = [session.recording(r) for r in cal.provenance.get("recordings", []) if _has(session, r)]
-            if len(recs) == 3 and _hash_recordings(recs) == cal.provenance.get("input_sha256"):
+            if len(recs) == 3 and hash_recordings(recs) == cal.provenance.get("input_sha256"):
                 return cal
     cal = calibrate_session(session, progress=progress)
     if root.is_dir():

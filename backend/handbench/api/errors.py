@@ -8,13 +8,18 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-__all__ = ["ApiError", "ErrorBody", "install_error_handlers"]
+__all__ = ["ApiError", "ErrorBody", "error_responses", "install_error_handlers"]
 
 
 class ErrorBody(BaseModel):
     code: str
     message: str
     field: str | None = None
+
+
+def error_responses(*codes: int) -> dict:
+    """OpenAPI ``responses`` documenting the error body for these status codes."""
+    return {c: {"model": ErrorBody} for c in codes}
 
 
 class ApiError(Exception):

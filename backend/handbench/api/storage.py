@@ -35,6 +35,7 @@ class Store:
         (self.root / "tmp").mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
         self._db = sqlite3.connect(self.root / "handbench.sqlite3", check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(_SCHEMA)
         # a run that was running when the server stopped did not finish: mark it failed
@@ -48,6 +49,18 @@ class Store:
     def _q(self, sql: str, args=()):
         with self._lock:
             return self._db.execute(sql, args).fetchall()
+
+    def _update(self, table: str, key: str, fields: dict) -> None:
+        cols = ", ".join(f"{k}=?" for k in fields)  # keys come from this module's callers only
+        self._q(f"UPDATE {table} SET {cols} WHERE id=?", (*fields.values(), key))
+
+    def _get(self, table: str, key: str) -> dict | None:
+        rows = self._q(f"SELECT * FROM {table} WHERE id=?", (key,))
+        if not rows:
+            return None
+        d = dict(rows[0])
+        d["params"] = json.loads(d["params"])
+        return d
 
     def tmpdir(self) -> Path:
         p = self.root / "tmp" / uuid.uuid4().hex
@@ -73,7 +86,7 @@ class Store:
 
     @staticmethod
     def _row_session(r) -> dict:
-        return {"id": r[0], "subject": r[1], "created": r[2], **json.loads(r[3])}
+        return {"id": r["id"], "subject": r["subject"], "created": r["created"], **json.loads(r["summary"])}
 
     def delete_session(self, sid: str) -> None:
         self._q("DELETE FROM sessions WHERE id=?", (sid,))
@@ -92,19 +105,13 @@ class Store:
         return rid
 
     def update_run(self, rid: str, **fields) -> None:
-        cols = ", ".join(f"{k}=?" for k in fields)
-        self._q(f"UPDATE runs SET {cols} WHERE id=?", (*fields.values(), rid))
+        self._update("runs", rid, fields)
 
     def run(self, rid: str) -> dict | None:
-        rows = self._q("SELECT * FROM runs WHERE id=?", (rid,))
-        if not rows:
-            return None
-        r = rows[0]
-        return {"id": r[0], "session_id": r[1], "status": r[2], "params": json.loads(r[3]), "progress": r[4],
-                "step": r[5], "created": r[6], "finished": r[7], "error": r[8]}
+        return self._get("runs", rid)
 
     def runs(self, sid: str) -> list[dict]:
-        return [self.run(r[0]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,))]
+        return [self.run(r["id"]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,))]
 
     # ---- studies -------------------------------------------------------------------------
     def add_study(self, name: str, params: dict) -> str:
@@ -114,19 +121,13 @@ class Store:
         return stid
 
     def update_study(self, stid: str, **fields) -> None:
-        cols = ", ".join(f"{k}=?" for k in fields)
-        self._q(f"UPDATE studies SET {cols} WHERE id=?", (*fields.values(), stid))
+        self._update("studies", stid, fields)
 
     def study(self, stid: str) -> dict | None:
-        rows = self._q("SELECT * FROM studies WHERE id=?", (stid,))
-        if not rows:
-            return None
-        r = rows[0]
-        return {"id": r[0], "name": r[1], "params": json.loads(r[2]), "status": r[3], "progress": r[4],
-                "created": r[5], "finished": r[6], "error": r[7]}
+        return self._get("studies", stid)
 
     def studies(self) -> list[dict]:
-        return [self.study(r[0]) for r in self._q("SELECT id FROM studies ORDER BY created")]
+        return [self.study(r["id"]) for r in self._q("SELECT id FROM studies ORDER BY created")]
 
     def delete_study(self, stid: str) -> None:
         self._q("DELETE FROM studies WHERE id=?", (stid,))

@@ -54,7 +54,8 @@ class SessionCalibration:
         return dataclasses.replace(glove, gyr_rad_s=out_g, acc_m_s2=out_a, mag_uT=out_m)
 
 
-def _hash_recordings(recs) -> str:
+def hash_recordings(recs) -> str:
+    """SHA-256 of the recordings' glove data: the calibration's provenance and staleness check."""
     h = hashlib.sha256()
     for r in recs:
         for a in (r.glove.gyr_rad_s, r.glove.acc_m_s2, np.nan_to_num(r.glove.mag_uT)):
@@ -107,7 +108,7 @@ def calibrate_session(session: Session, smoothing: SmoothingParams = SmoothingPa
         progress("anatomical calibration")
     warnings += list(anat.warnings)
     prov = {"software": f"handbench {__version__}", "smoothing": dataclasses.asdict(smoothing),
-            "recordings": [sc.id, mc.id, ac.id], "input_sha256": _hash_recordings([sc, mc, ac]),
+            "recordings": [sc.id, mc.id, ac.id], "input_sha256": hash_recordings([sc, mc, ac]),
             "subject": session.subject_id}
     return SessionCalibration(sensors=tuple(sensors), smoothing=smoothing, inertial=inertial,
                               magnetometer=magnetometer, anatomical=anat, warnings=tuple(warnings), provenance=prov)

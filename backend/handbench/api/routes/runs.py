@@ -9,12 +9,12 @@ import json
 from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 
-from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import RunInfo, RunRequest
-from handbench.filters import make_params
+from handbench.api.routes import check_overrides
 
 router = APIRouter(tags=["runs"])
-ERRORS = {400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _run_or_404(request: Request, run_id: str) -> dict:
@@ -29,13 +29,7 @@ def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
     store = request.app.state.store
     if store.session(session_id) is None:
         raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
-    for name, gains in body.overrides.items():
-        if name not in body.filters:
-            raise ApiError(422, "invalid_request", f"gains given for {name}, which is not among filters", "overrides")
-        try:
-            make_params(name, gains)
-        except ValueError as e:
-            raise ApiError(422, "invalid_gain", str(e), f"overrides.{name}") from None
+    check_overrides(body.filters, body.overrides)
     rid = request.app.state.jobs.start(session_id, body.model_dump())
     return RunInfo(**store.run(rid))
 

@@ -8,12 +8,12 @@ from pathlib import PurePosixPath
 
 from fastapi import APIRouter, Request, UploadFile
 
-from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import SessionInfo
 from handbench.io.session import SessionError, load_session, open_session_path
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
-ERRORS = {400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 413: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+ERRORS = error_responses(400, 404, 413, 422)
 
 
 def summary_of(session) -> dict:

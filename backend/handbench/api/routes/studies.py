@@ -9,12 +9,12 @@ from typing import Literal
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
-from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest
-from handbench.filters import make_params
+from handbench.api.routes import check_overrides
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
-ERRORS = {400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _study_or_404(request: Request, study_id: str) -> dict:
@@ -43,13 +43,7 @@ def create_study(request: Request, body: StudyRequest) -> StudyInfo:
     subjects = [store.session(s)["subject"] for s in body.session_ids]
     if len(set(subjects)) != len(subjects):
         raise ApiError(422, "invalid_request", f"two sessions belong to the same subject ({subjects})", "session_ids")
-    for name, gains in body.overrides.items():
-        if name not in body.filters:
-            raise ApiError(422, "invalid_request", f"gains given for {name}, which is not among filters", "overrides")
-        try:
-            make_params(name, gains)
-        except ValueError as e:
-            raise ApiError(422, "invalid_gain", str(e), f"overrides.{name}") from None
+    check_overrides(body.filters, body.overrides)
     params = body.model_dump()
     stid = store.add_study(body.name, params)
     request.app.state.jobs.start_study(stid, params)

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
-from handbench.api.errors import ApiError, ErrorBody
+from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
 
 router = APIRouter(tags=["tune"])
 
 
 @router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
-             responses={400: {"model": ErrorBody}, 404: {"model": ErrorBody}, 422: {"model": ErrorBody}})
+             responses=error_responses(400, 404, 422))
 def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
     store, jobs = request.app.state.store, request.app.state.jobs
     s = store.session(session_id)
