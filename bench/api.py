@@ -1,7 +1,8 @@
 """Service performance on loopback: ``tune`` (Madgwick, a 100 s 18-sensor recording) under 10
 concurrent clients — target p95 < 150 ms — and upload + full processing of the sample session —
 target < 15 s.  Starts a real uvicorn server on an ephemeral loopback port, bounded in requests
-and time, and stops it.
+and time, and stops it.  The server runs in its own process (``handbench serve``), so
+the clients here do not share its interpreter.
 
     .venv/bin/python bench/api.py [--requests 100]
 """
@@ -13,17 +14,17 @@ import io
 import socket
 import statistics
 import tempfile
-import threading
+import os
+import subprocess
+import sys
 import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import httpx
-import uvicorn
 
-from handbench.api.app import SAMPLE_SESSION, create_app
-from handbench.api.settings import Settings
+from handbench.api.app import SAMPLE_SESSION
 from handbench.simulate.session import write_subject
 
 
@@ -31,6 +32,17 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def wait_for(port: int, timeout: float = 60.0) -> None:
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        try:
+            httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).raise_for_status()
+            return
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    raise SystemExit("the server did not start")
 
 
 def zip_of(folder: Path) -> bytes:
@@ -50,12 +62,11 @@ def main() -> None:
         # a ≈ 100 s recording: the full protocol's repeatability_flat (≈ 125 s)
         root = write_subject(Path(tmp) / "sim", 0, 7, "full")
         port = free_port()
-        app = create_app(Settings(data_dir=Path(tmp) / "data", import_sample=False))
-        server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-        th = threading.Thread(target=server.run, daemon=True)
-        th.start()
-        while not server.started:
-            time.sleep(0.05)
+        env = {**os.environ, "HANDBENCH_IMPORT_SAMPLE": "0"}
+        server = subprocess.Popen([sys.executable, "-m", "handbench.cli", "serve", "--port", str(port),
+                                   "--data-dir", str(Path(tmp) / "data")], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wait_for(port)
         base = f"http://127.0.0.1:{port}"
         with httpx.Client(base_url=base, timeout=120) as c:
             t0 = time.perf_counter()
@@ -80,14 +91,16 @@ def main() -> None:
                 r.raise_for_status()
                 return time.perf_counter() - t
 
+        alone = sorted(one(i) for i in range(20))
+        print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms")
         with ThreadPoolExecutor(max_workers=10) as ex:
             lat = sorted(ex.map(one, range(args.requests)))
         p95 = lat[int(0.95 * (len(lat) - 1))]
         print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {args.requests} requests from 10 concurrent "
               f"clients: median {1000 * statistics.median(lat):.0f} ms, p95 {1000 * p95:.0f} ms   "
               f"target p95 < 150 ms: {'met' if p95 < 0.15 else 'NOT met'}")
-        server.should_exit = True
-        th.join(timeout=10)
+        server.terminate()
+        server.wait(timeout=20)
 
 
 if __name__ == "__main__":

@@ -8,12 +8,15 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from handbench.api.app import SAMPLE_SESSION, create_app
+from handbench.api.encoding import decode_array
 from handbench.api.settings import Settings
 from handbench.api.storage import Store
+from handbench.pipeline import Evaluator, make_params
 
 from conftest import ROOT
 
@@ -25,6 +28,10 @@ def zip_of(folder: Path) -> bytes:
             if p.is_file() and p.name != "calibration.json":
                 z.write(p, Path("S01") / p.relative_to(folder))
     return buf.getvalue()
+
+
+def _lists(doc):
+    return {k: v.tolist() if hasattr(v, "tolist") else v for k, v in doc.items()}
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +113,24 @@ def test_run_with_streamed_progress_and_result(client):
     assert res["algorithms"]["madgwick"]["params"]["beta"] == 0.05
     assert set(res["algorithms"]) == {"madgwick", "ekf"}
     assert [x["id"] for x in client.get(f"/api/sessions/{sid}/runs").json()][-1] == rid
+    # the run's traces, compact: they decode to the evaluator's own (float32 precision)
+    r = client.get(f"/api/runs/{rid}/traces", params={"recording": "circular_pointing"})
+    assert r.status_code == 200, r.text
+    tr = r.json()
+    assert set(tr["filters"]) == {"madgwick", "ekf"}
+    ev = Evaluator(SAMPLE_SESSION)
+    want = ev.traces("madgwick", make_params("madgwick", {"beta": 0.05}), "circular_pointing")
+    got = tr["filters"]["madgwick"]
+    imu = decode_array(got["imu_deg"])
+    assert imu.shape == (20, got["n"]) == (20, len(want["t_s"])) and got["rate_hz"] == 20.0
+    np.testing.assert_allclose(imu, want["imu_deg"].T, rtol=1e-6, atol=1e-4)
+    opt = decode_array(got["optical_deg"])
+    assert np.array_equal(np.isnan(opt), np.isnan(want["optical_deg"].T))
+    assert got["t0_s"] == want["t_s"][0]
+    # float32 + base64: ≈ 4/3 × 4 bytes per value, a third of the JSON numbers
+    assert len(json.dumps(got)) < 0.5 * len(json.dumps(_lists(want)))
+    r = client.get(f"/api/runs/{rid}/traces", params={"recording": "nope"})
+    assert r.status_code == 404 and r.json()["field"] == "recording"
 
 
 def test_bad_run_requests(client):
@@ -135,7 +160,8 @@ def test_tune(client):
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["params"]["beta"] == 0.08 and body["metrics"]["pointing_rmse_deg"] > 0
-    assert len(body["traces"]["t_s"]) == len(body["traces"]["imu_deg"])
+    imu = decode_array(body["traces"]["imu_deg"])
+    assert imu.shape == (20, body["traces"]["n"]) and np.all(np.isfinite(imu))
     r = client.post(f"/api/sessions/{sid}/tune", json={"filter": "madgwick", "params": {"betta": 1}, "recording": "circular_pointing"})
     assert r.status_code == 422 and "unknown parameter" in r.json()["message"]
     r = client.post(f"/api/sessions/{sid}/tune", json={"filter": "madgwick", "recording": "nope"})

@@ -9,7 +9,7 @@ import pytest
 
 from handbench.cli import main
 from handbench.io.qualisys import read_qualisys_tsv
-from handbench.kinematics import quat_from_axis_angle, quat_mul
+from handbench.kinematics import quat_from_axis_angle, quat_mul, quat_normalize
 from handbench.kinematics.joints import imu_joint_angles
 from handbench.metrics.paper import phase_means, repeatability, rmse, static_errors
 from handbench.metrics.sync import estimate_clock, estimate_offset
@@ -134,6 +134,26 @@ def test_paper_roll_difference_equals_flexion_for_aligned_segments():
         np.testing.assert_allclose(a[:, 0], flex, atol=1e-12)
         np.testing.assert_allclose(a[:, 2], 0.5 * flex, atol=1e-12)
     assert np.all(np.isnan(imu_joint_angles(q, ["H_IM", "I_PRX", "I_INT"], names, "paper")[:, 1]))
+
+
+def test_flexion_abduction_recovers_known_angles_through_a_rest_rotation():
+    from handbench.kinematics.joints import flexion_abduction
+
+    rng = np.random.default_rng(3)
+    n = 200
+    flex = rng.uniform(-1.5, 1.5, n)
+    abd = rng.uniform(-0.6, 0.6, n)
+    q_prox = quat_normalize(rng.normal(size=(n, 4)))
+    rest = quat_from_axis_angle([0.3, -0.5, 0.8], 0.9)
+    # q_dist = q_prox ⊗ rest ⊗ R_x(abd) ⊗ R_z(flex): the decomposition's own convention
+    q_rel = quat_mul(quat_from_axis_angle([1, 0, 0], abd), quat_from_axis_angle([0, 0, 1], flex))
+    q_dist = quat_mul(quat_mul(q_prox, rest), q_rel)
+    f, a = flexion_abduction(q_prox, q_dist, rest)
+    np.testing.assert_allclose(f, flex, atol=1e-12)
+    np.testing.assert_allclose(a, abd, atol=1e-12)
+    f2, _ = flexion_abduction(quat_mul(q_prox, rest)[:5].reshape(5, 1, 4), q_dist[:5].reshape(5, 1, 4))
+    assert f2.shape == (5, 1)
+    np.testing.assert_allclose(f2[:, 0], flex[:5], atol=1e-12)
 
 
 def test_gap_filling_and_lowpass():

@@ -104,6 +104,20 @@ _DRIFT_MIN_S = 180.0  # shortest VICON recording on which the clock drift is mea
 _TUNE_KEEP = 8  # tuned (filter, gains, recording) results kept in memory
 
 
+_POOL = None
+
+
+def _pool():
+    """Two threads shared by every tune call (the compiled filters release the GIL): started once,
+    not per call, and they bound the filters running at once to the machine's two cores."""
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="handbench-filter")
+    return _POOL
+
+
 def _finger_flexion_dofs(joint_names):
     return [j for j in joint_names if j[0] in "IMRL" and not j.endswith("_abd")]
 
@@ -148,7 +162,6 @@ class Evaluator:
         ``threads=2`` splits the sensors over two threads (the compiled kernels release the GIL):
         the live-tuning path, where one filter runs alone."""
         import time
-        from concurrent.futures import ThreadPoolExecutor
 
         import numpy as np
 
@@ -171,8 +184,7 @@ class Evaluator:
             n = len(g.sensors)
             if threads > 1:
                 chunks = [slice(i * n // threads, (i + 1) * n // threads) for i in range(threads)]
-                with ThreadPoolExecutor(max_workers=threads) as ex:
-                    parts = list(ex.map(run, chunks))
+                parts = list(_pool().map(run, chunks))
                 self._orient[key] = (np.concatenate([p[0] for p in parts]), sum(p[1] for p in parts))
             else:
                 self._orient[key] = run(slice(None))
@@ -373,7 +385,9 @@ class Evaluator:
         return out
 
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
-        """IMU and optical joint angles (deg) of one recording on a common glove-time grid."""
+        """IMU and optical joint angles (deg) of one recording on a common glove-time grid
+        ``t0_s + i / rate_hz``: arrays ``imu_deg`` (T, DoFs) and, with VICON, ``optical_deg``
+        (T, optical DoFs; NaN outside the VICON recording or where markers were hidden)."""
         import numpy as np
 
         from handbench.optical.angles import OPTICAL_DOFS
@@ -381,13 +395,13 @@ class Evaluator:
         g = self.glove(rec_id)
         t = np.arange(g.t_s[0], g.t_s[-1], 1.0 / rate_hz)
         imu = self.imu_angles(filter_name, params, rec_id)
-        doc = {"t_s": t.tolist(), "dofs": list(self.model.joint_names),
-               "imu_deg": np.degrees(np.column_stack([np.interp(t, g.t_s, imu[:, j]) for j in range(imu.shape[1])])).tolist()}
+        doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
+               "imu_deg": np.degrees(np.column_stack([np.interp(t, g.t_s, imu[:, j]) for j in range(imu.shape[1])]))}
         if self.session.recording(rec_id).vicon is not None:
             t_o, opt, _ = self.optical_on_glove_time(rec_id)
             doc["optical_dofs"] = list(OPTICAL_DOFS)
             doc["optical_deg"] = np.degrees(np.column_stack([np.interp(t, t_o, opt[:, j], left=np.nan, right=np.nan)
-                                                             for j in range(opt.shape[1])])).tolist()
+                                                             for j in range(opt.shape[1])]))
             doc["vicon_offset_s"], doc["vicon_drift"] = self.clock(rec_id)
         return doc
 
@@ -422,7 +436,7 @@ class Evaluator:
             result["algorithms"][name] = {"params": asdict(params), "metrics": m,
                                           "table_ii": {k: m[k] for k in TABLE_II_FIELDS}}
             if traces:
-                result["traces"][name] = {r.id: self.traces(name, params, r.id)
+                result["traces"][name] = {r.id: _as_lists(self.traces(name, params, r.id))
                                           for r in self.session.recordings
                                           if r.kind in ("static_grasps", "circular_pointing")}
             if progress:
@@ -437,6 +451,11 @@ class Evaluator:
 # ---------------------------------------------------------------------------------------------
 # A study: many subjects' sessions → Table II with its statistics
 # ---------------------------------------------------------------------------------------------
+
+def _as_lists(doc: dict) -> dict:
+    """A traces document with its arrays as (JSON-ready) lists."""
+    return {k: v.tolist() if hasattr(v, "tolist") else v for k, v in doc.items()}
+
 
 def find_sessions(paths) -> list[Path]:
     """Session folders in ``paths`` (each a session, or a folder of sessions — those sorted by

@@ -51,10 +51,39 @@ class TuneRequest(BaseModel):
     recording: str
 
 
+class EncodedArray(BaseModel):
+    """A float32 array: ``data`` is base64 of its little-endian bytes in C order (see
+    ``handbench.api.encoding``)."""
+    dtype: Literal["float32"]
+    shape: list[int]
+    data: str
+
+
+class Traces(BaseModel):
+    """Joint angles (deg) of one recording, decimated for plotting: sample ``i`` lies at glove time
+    ``t0_s + i / rate_hz``; arrays are ``[dofs, n]``."""
+    t0_s: float
+    rate_hz: float
+    n: int
+    dofs: list[str]
+    imu_deg: EncodedArray
+    optical_dofs: list[str] | None = None
+    optical_deg: EncodedArray | None = Field(None, description="NaN where VICON saw no markers or did not record")
+    vicon_offset_s: float | None = Field(None, description="glove time of VICON frame 0")
+    vicon_drift: float | None = None
+
+
 class TuneResult(BaseModel):
     params: dict
     metrics: dict
-    traces: dict
+    traces: Traces
+
+
+class RunTraces(BaseModel):
+    """The traces of one recording for every filter of a finished run."""
+    run_id: str
+    recording: str
+    filters: dict[str, Traces]
 
 
 class StudyRequest(RunRequest):

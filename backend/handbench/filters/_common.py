@@ -160,7 +160,7 @@ def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
                     squeeze=squeeze)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan(g, a, mg):  # pragma: no cover - compiled
     """One pass over the inputs: first non-finite gyro sample (flat index or -1), whether acc or
     mag hold inf, and per sensor the first usable acc sample and whether mag is usable there."""

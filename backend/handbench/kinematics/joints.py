@@ -13,9 +13,12 @@ evaluation pipeline for that variant.)
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from handbench.kinematics.quaternion import quat_conj, quat_mul, quat_to_matrix
+import numpy as np
+from numba import njit
+
+from handbench.kinematics.quaternion import quat_to_matrix
 
 __all__ = ["flexion_abduction", "JOINT_CHAIN"]
 
@@ -30,15 +33,49 @@ JOINT_CHAIN = {
 }
 
 
-def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flexion and abduction (rad) of the joint between two segments, shapes ``(..., 4)`` → ``(...)``."""
-    w, x, y, z = np.moveaxis(quat_mul(quat_conj(q_prox), q_dist), -1, 0)
-    # the four entries of R(q_rel) that the decomposition needs
-    r00 = 1.0 - 2.0 * (y * y + z * z)
-    r01 = 2.0 * (x * y - w * z)
-    r12 = 2.0 * (y * z - w * x)
-    r22 = 1.0 - 2.0 * (x * x + y * y)
-    return np.arctan2(-r01, r00), np.arctan2(-r12, r22)
+def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray | None = None, *,
+                      abduction: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Flexion and abduction (rad) of the joint between two segments, shapes ``(..., 4)`` → ``(...)``.
+
+    ``rest`` (4,), if given, is the distal segment's rest rotation in the proximal frame: the
+    relative rotation is then ``(q_prox ⊗ rest)* ⊗ q_dist``.  ``abduction=False`` skips the
+    abduction (None is returned for it): one ``atan2`` per sample instead of two."""
+    qp, qd = np.broadcast_arrays(np.asarray(q_prox, dtype=np.float64), np.asarray(q_dist, dtype=np.float64))
+    shape = qp.shape[:-1]
+    qp = np.ascontiguousarray(qp.reshape(-1, 4))
+    qd = np.ascontiguousarray(qd.reshape(-1, 4))
+    r = np.array([1.0, 0.0, 0.0, 0.0]) if rest is None else np.asarray(rest, dtype=np.float64).reshape(4)
+    flex = np.empty(qp.shape[0])
+    abd = np.empty(qp.shape[0] if abduction else 0)
+    _flex_abd(qp, r, qd, flex, abd)
+    return flex.reshape(shape), abd.reshape(shape) if abduction else None
+
+
+@njit(cache=True, nogil=True)
+def _flex_abd(qp, rest, qd, flex, abd):  # pragma: no cover - compiled
+    with_abd = abd.shape[0] > 0
+    rw, rx, ry, rz = rest[0], rest[1], rest[2], rest[3]
+    for i in range(qp.shape[0]):
+        # p = q_prox ⊗ rest
+        aw, ax, ay, az = qp[i, 0], qp[i, 1], qp[i, 2], qp[i, 3]
+        pw = aw * rw - ax * rx - ay * ry - az * rz
+        px = aw * rx + ax * rw + ay * rz - az * ry
+        py = aw * ry - ax * rz + ay * rw + az * rx
+        pz = aw * rz + ax * ry - ay * rx + az * rw
+        # q_rel = p* ⊗ q_dist
+        bw, bx, by, bz = qd[i, 0], qd[i, 1], qd[i, 2], qd[i, 3]
+        w = pw * bw + px * bx + py * by + pz * bz
+        x = pw * bx - px * bw - py * bz + pz * by
+        y = pw * by + px * bz - py * bw - pz * bx
+        z = pw * bz - px * by + py * bx - pz * bw
+        # the four entries of R(q_rel) the decomposition R_x(abd) R_z(flex) needs
+        r00 = 1.0 - 2.0 * (y * y + z * z)
+        r01 = 2.0 * (x * y - w * z)
+        flex[i] = math.atan2(-r01, r00)
+        if with_abd:
+            r12 = 2.0 * (y * z - w * x)
+            r22 = 1.0 - 2.0 * (x * x + y * y)
+            abd[i] = math.atan2(-r12, r22)
 
 
 def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, references) -> np.ndarray:
@@ -109,10 +146,9 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
             continue
         if method == "anatomical":
             if (prox, dist) not in pairs:
-                qp = q[idx[prox]]
-                if rest and dist in rest:
-                    qp = quat_mul(qp, rest[dist])
-                pairs[prox, dist] = flexion_abduction(qp, q[idx[dist]])
+                with_abd = any(JOINT_CHAIN[n] == (prox, dist) and n.endswith("_abd") for n in joint_names)
+                pairs[prox, dist] = flexion_abduction(q[idx[prox]], q[idx[dist]], (rest or {}).get(dist),
+                                                      abduction=with_abd)
             flex, abd = pairs[prox, dist]
             out[:, j] = abd if name.endswith("_abd") else flex
         elif not name.endswith("_abd"):

@@ -10,7 +10,8 @@ from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 
 from handbench.api.errors import ApiError, error_responses
-from handbench.api.models import RunInfo, RunRequest
+from handbench.api.encoding import encode_traces
+from handbench.api.models import RunInfo, RunRequest, RunTraces
 from handbench.api.routes import check_overrides
 
 router = APIRouter(tags=["runs"])
@@ -86,3 +87,22 @@ def run_result(request: Request, run_id: str) -> dict:
     if r["status"] != "done":
         raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
     return request.app.state.store.result(run_id)
+
+
+@router.get("/api/runs/{run_id}/traces", response_model=RunTraces, responses=ERRORS)
+def run_traces(request: Request, run_id: str, recording: str) -> RunTraces:
+    """Joint angles of one recording for every filter of a finished run, at the run's gains, decimated
+    to 20 Hz in the compact encoding (float32, base64)."""
+    from handbench.filters import make_params
+
+    r = _run_or_404(request, run_id)
+    if r["status"] != "done":
+        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
+    s = request.app.state.store.session(r["session_id"])
+    if recording not in {x["id"] for x in s["recordings"]}:
+        raise ApiError(404, "not_found", f"session {r['session_id']} has no recording {recording!r}", "recording")
+    p = r["params"]
+    ev = request.app.state.jobs.evaluator(r["session_id"], p["method"])
+    out = {name: encode_traces(ev.traces(name, make_params(name, p["overrides"].get(name)), recording))
+           for name in p["filters"]}
+    return RunTraces(run_id=run_id, recording=recording, filters=out)

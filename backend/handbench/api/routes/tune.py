@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
+from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
 
@@ -24,4 +25,4 @@ def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
         out = ev.tune(body.filter, body.params, body.recording)
     except ValueError as e:
         raise ApiError(422, "invalid_gain", str(e), "params") from None
-    return TuneResult(**out)
+    return TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
