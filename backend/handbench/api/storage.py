@@ -44,6 +44,11 @@ class Store:
                              "finished=? WHERE status IN ('queued','running')", (time.time(),))
         shutil.rmtree(self.root / "tmp", ignore_errors=True)
         (self.root / "tmp").mkdir()
+        # a folder moved into place by an upload the server was killed in before its row was written
+        known = {r["id"] for r in self._q("SELECT id FROM sessions")}
+        for d in (self.root / "sessions").iterdir():
+            if d.name not in known:
+                shutil.rmtree(d, ignore_errors=True)
 
     # ---- helpers -------------------------------------------------------------------------
     def _q(self, sql: str, args=()):

@@ -7,6 +7,7 @@ import zipfile
 from pathlib import PurePosixPath
 
 from fastapi import APIRouter, Request, UploadFile
+from starlette.concurrency import run_in_threadpool
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import SessionInfo
@@ -71,7 +72,7 @@ async def upload_session(request: Request, file: UploadFile | None = None,
             await _save(file, dest, budget, settings.max_upload_mb, "file")
             if not zipfile.is_zipfile(dest):
                 raise ApiError(400, "not_a_zip", f"{file.filename!r} is not a .zip file", "file")
-            sid = import_session(store, dest)
+            sid = await run_in_threadpool(import_session, store, dest)  # seconds of parsing: off the event loop
         else:
             root = staging / "folder"
             names = [PurePosixPath((f.filename or "").replace("\\", "/")) for f in files]
@@ -85,7 +86,7 @@ async def upload_session(request: Request, file: UploadFile | None = None,
                 names = [PurePosixPath(*p[1:]) for p in parts]
             for up, name in zip(files, names):
                 await _save(up, root / name, budget, settings.max_upload_mb, "files")
-            sid = import_session(store, root)
+            sid = await run_in_threadpool(import_session, store, root)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return SessionInfo(**store.session(sid))
