@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hmac
 import json
+from contextlib import asynccontextmanager
 from pathlib import Path
 
 from fastapi import FastAPI, Request
@@ -14,9 +15,10 @@ from fastapi.responses import JSONResponse
 from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
-from handbench.api.routes import runs, sessions, studies, tune
+from handbench.api.routes import runs, sessions, studies, tune, viewer
 from handbench.api.settings import Settings
 from handbench.api.storage import Store
+from handbench.api.viewers import Viewers
 
 __all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
 
@@ -25,13 +27,21 @@ SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulate
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
-    app = FastAPI(title="handbench", version=__version__,
-                  description="IMU sensing-glove hand pose reconstruction: sessions, processing runs, live tuning.")
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        app.state.viewers.close_all()  # stop every viser server with the service
+
+    app = FastAPI(title="handbench", version=__version__, lifespan=lifespan,
+                  description="IMU sensing-glove hand pose reconstruction: sessions, processing runs, live tuning, "
+                              "3D viewer.")
     app.state.settings = settings
     app.state.store = Store(settings.data_dir)
     app.state.jobs = Jobs(app.state.store)
+    app.state.viewers = Viewers(app.state.jobs)
     install_error_handlers(app)
-    for r in (sessions.router, runs.router, tune.router, studies.router):
+    for r in (sessions.router, runs.router, tune.router, studies.router, viewer.router):
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"])
@@ -41,14 +51,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.access_token:
         token = settings.access_token.encode()
 
+        def matches(given: str) -> bool:
+            return bool(given) and hmac.compare_digest(given.encode(), token)
+
         @app.middleware("http")
         async def require_token(request: Request, call_next):
+            # the API takes the header; the viewer page (an iframe: no headers) takes ?token= once and
+            # then a cookie, which its websocket carries too
             given = request.headers.get("authorization", "")
-            ok = given.startswith("Bearer ") and hmac.compare_digest(given[7:].encode(), token)
+            ok = given.startswith("Bearer ") and matches(given[7:])
+            viewer_page = request.url.path.startswith("/viewer/")
+            via_query = viewer_page and matches(request.query_params.get("token", ""))
+            ok = ok or via_query or matches(request.cookies.get("handbench_token", ""))
             if not ok and request.url.path != "/api/health" and request.method != "OPTIONS":
                 return JSONResponse(status_code=401, content=ErrorBody(
                     code="unauthorized", message="missing or wrong access token (Authorization: Bearer …)").model_dump())
-            return await call_next(request)
+            response = await call_next(request)
+            if via_query:
+                response.set_cookie("handbench_token", settings.access_token, httponly=True, samesite="strict",
+                                    path="/")
+            return response
 
     if settings.cors_origin:
         app.add_middleware(CORSMiddleware, allow_origins=[settings.cors_origin], allow_methods=["*"],

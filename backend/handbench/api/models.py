@@ -100,3 +100,31 @@ class StudyInfo(BaseModel):
     created: float
     finished: float | None = None
     error: str | None = None
+
+
+class ViewerRequest(BaseModel):
+    recording: str
+    t_s: float = Field(0.0, ge=0, description="glove time to show, s")
+    layout: Literal["side_by_side", "overlay"] = "side_by_side"
+    overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
+        default_factory=dict, description="gains per filter for its hand (default: the paper's)")
+
+
+class ViewerUpdate(BaseModel):
+    t_s: float | None = Field(None, ge=0, description="seek to this glove time, s")
+    layout: Literal["side_by_side", "overlay"] | None = None
+
+
+class ViewerState(BaseModel):
+    session_id: str
+    url: str = Field(description="the viewer page (through this service)")
+    recording: str | None
+    t_s: float
+    layout: Literal["side_by_side", "overlay"]
+    hands: list[str]
+
+
+class BonePoses(BaseModel):
+    bones: list[str]
+    wxyz: list[list[float]] = Field(description="segment → hand frame, per bone")
+    position_m: list[list[float]]

@@ -110,5 +110,6 @@ def delete_session(request: Request, session_id: str) -> None:
     store = request.app.state.store
     if store.session(session_id) is None:
         raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    request.app.state.viewers.close(session_id)
     request.app.state.jobs.forget(session_id)
     store.delete_session(session_id)

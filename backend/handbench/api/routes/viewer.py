@@ -1,0 +1,168 @@
+"""The 3D viewer: open / move / close a session's hand scene, and the proxy through which the
+browser reaches its viser server (the page over HTTP, viser's websocket with its subprotocol), so
+one port serves everything and the access token guards it."""
+
+from __future__ import annotations
+
+import asyncio
+
+import httpx
+from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response
+
+from handbench.api.errors import ApiError, error_responses
+from handbench.api.models import BonePoses, ViewerRequest, ViewerState, ViewerUpdate
+
+router = APIRouter(tags=["viewer"])
+ERRORS = error_responses(400, 404, 422)
+
+
+def _session_or_404(request: Request, sid: str) -> dict:
+    s = request.app.state.store.session(sid)
+    if s is None:
+        raise ApiError(404, "not_found", f"no session {sid!r}", "session_id")
+    return s
+
+
+def _scene_or_404(request: Request, sid: str):
+    _session_or_404(request, sid)
+    scene = request.app.state.viewers.get(sid)
+    if scene is None:
+        raise ApiError(404, "not_open", f"the viewer of session {sid} is not open (POST …/viewer first)", "session_id")
+    return scene
+
+
+def _state(sid: str, scene) -> ViewerState:
+    return ViewerState(session_id=sid, url=f"/viewer/{sid}/", recording=scene.recording, t_s=scene.t_s,
+                       layout=scene.layout, hands=sorted(scene.sent_poses()))
+
+
+@router.post("/api/sessions/{session_id}/viewer", response_model=ViewerState, responses=ERRORS)
+def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> ViewerState:
+    """Open the session's 3D viewer (or point it at another recording): one hand per algorithm at
+    the given gains, and the optical reference when the recording has VICON data."""
+    from handbench.api.routes import check_overrides
+
+    s = _session_or_404(request, session_id)
+    if body.recording not in {r["id"] for r in s["recordings"]}:
+        raise ApiError(404, "not_found", f"session {session_id} has no recording {body.recording!r}", "recording")
+    check_overrides(list(body.overrides), body.overrides)
+    try:
+        scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
+                                               overrides=body.overrides)
+    except ValueError as e:
+        raise ApiError(422, "invalid_request", str(e), "recording") from None
+    return _state(session_id, scene)
+
+
+@router.patch("/api/sessions/{session_id}/viewer", response_model=ViewerState, responses=ERRORS)
+def update_viewer(request: Request, session_id: str, body: ViewerUpdate) -> ViewerState:
+    """Seek (the frontend's timeline drives playback through this) and/or change the layout."""
+    scene = _scene_or_404(request, session_id)
+    if body.layout is not None:
+        scene.set_layout(body.layout)
+    if body.t_s is not None:
+        scene.seek(body.t_s)
+    return _state(session_id, scene)
+
+
+@router.get("/api/sessions/{session_id}/viewer", response_model=ViewerState, responses=ERRORS)
+def get_viewer(request: Request, session_id: str) -> ViewerState:
+    return _state(session_id, _scene_or_404(request, session_id))
+
+
+@router.get("/api/sessions/{session_id}/viewer/poses", response_model=dict[str, BonePoses], responses=ERRORS)
+def viewer_poses(request: Request, session_id: str) -> dict[str, BonePoses]:
+    """The bone poses (hand frame) the viewer last sent, per hand — for auditing the 3D view."""
+    scene = _scene_or_404(request, session_id)
+    return {h: BonePoses(bones=list(scene.mesh.bone_names), wxyz=q.tolist(), position_m=p.tolist())
+            for h, (q, p) in scene.sent_poses().items()}
+
+
+@router.delete("/api/sessions/{session_id}/viewer", status_code=204, responses=ERRORS)
+def close_viewer(request: Request, session_id: str) -> None:
+    _session_or_404(request, session_id)
+    request.app.state.viewers.close(session_id)
+
+
+# ---- the proxy ------------------------------------------------------------------------------
+@router.get("/viewer/{session_id}/{path:path}", include_in_schema=False)
+async def viewer_page(request: Request, session_id: str, path: str) -> Response:
+    """viser's client page and assets, fetched from the session's viser server."""
+    scene = _scene_or_404(request, session_id)
+    async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{scene.port}", timeout=30) as c:
+        r = await c.get("/" + path, headers={"accept-encoding": "identity"})
+    return Response(content=r.content, status_code=r.status_code,
+                    headers={"content-type": r.headers.get("content-type", "application/octet-stream"),
+                             "cache-control": "no-store"})
+
+
+@router.websocket("/viewer/{session_id}")
+async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
+    """Forward viser's websocket both ways, with the subprotocol (``viser-v…``) the client asked for."""
+    import websockets
+
+    app = websocket.app
+    if not _authorised(app, websocket):
+        await websocket.close(code=1008, reason="missing or wrong access token")
+        return
+    scene = app.state.viewers.get(session_id)
+    if scene is None:
+        await websocket.close(code=1008, reason=f"the viewer of session {session_id} is not open")
+        return
+    asked = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
+    try:
+        upstream = await websockets.connect(f"ws://127.0.0.1:{scene.port}", subprotocols=asked or None,
+                                            max_size=64 * 1024 * 1024, compression=None)
+    except (OSError, websockets.exceptions.WebSocketException):
+        await websocket.close(code=1011, reason="the viewer is not reachable")
+        return
+    await websocket.accept(subprotocol=upstream.subprotocol)
+
+    closed = (WebSocketDisconnect, websockets.exceptions.ConnectionClosed, RuntimeError, OSError)
+
+    async def down():  # viser → browser
+        try:
+            async for msg in upstream:
+                if isinstance(msg, bytes):
+                    await websocket.send_bytes(msg)
+                else:
+                    await websocket.send_text(msg)
+        except closed:
+            return  # either side went away: the other is closed below
+
+    async def up():  # browser → viser
+        try:
+            while True:
+                m = await websocket.receive()
+                if m["type"] == "websocket.disconnect":
+                    return
+                if m.get("bytes") is not None:
+                    await upstream.send(m["bytes"])
+                elif m.get("text") is not None:
+                    await upstream.send(m["text"])
+        except closed:
+            return
+
+    tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for t in tasks:
+            t.cancel()
+        await upstream.close()
+        try:
+            await websocket.close()
+        except closed:
+            pass  # the browser is gone already
+
+
+def _authorised(app, websocket: WebSocket) -> bool:
+    import hmac
+
+    token = app.state.settings.access_token
+    if not token:
+        return True
+    given = websocket.cookies.get("handbench_token") or websocket.query_params.get("token") or ""
+    return hmac.compare_digest(given.encode(), token.encode())
+

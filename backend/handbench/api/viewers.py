@@ -1,0 +1,81 @@
+"""One :class:`~handbench.viewer.HandScene` (a viser server on 127.0.0.1, ephemeral port) per
+session the dashboard has open: created on demand, fed from the session's Evaluator, stopped when
+the session is closed or deleted and when the service stops."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from handbench.filters import make_params
+from handbench.viewer.scene import HAND_NAMES, HandScene
+
+__all__ = ["Viewers"]
+
+ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")
+
+
+class Viewers:
+    def __init__(self, jobs):
+        self.jobs = jobs
+        self._scenes: dict[str, HandScene] = {}
+        self._params: dict[str, dict[str, dict]] = {}  # per session: the gains each hand shows
+        self._guard = threading.Lock()
+
+    def get(self, sid: str) -> HandScene | None:
+        return self._scenes.get(sid)
+
+    def open(self, sid: str, recording: str, *, t_s: float = 0.0, layout: str = "side_by_side",
+             overrides: dict[str, dict] | None = None) -> HandScene:
+        """Open (or re-point) the session's viewer at one recording."""
+        ev = self.jobs.evaluator(sid)
+        with self._guard:
+            scene = self._scenes.get(sid)
+            if scene is None:
+                scene = self._scenes[sid] = HandScene(ev.model)
+        self._params[sid] = {a: dict((overrides or {}).get(a, {})) for a in ALGORITHMS}
+        tracks = {a: self._track(sid, a, recording) for a in ALGORITHMS}
+        if ev.session.recording(recording).vicon is not None:
+            tracks["optical"] = self._optical_track(ev, recording)
+        scene.set_layout(layout)
+        scene.t_s = float(t_s)
+        scene.set_recording(recording, tracks)
+        return scene
+
+    def _track(self, sid: str, algorithm: str, recording: str):
+        ev = self.jobs.evaluator(sid)
+        params = make_params(algorithm, self._params[sid][algorithm])
+        return ev.glove(recording).t_s, ev.imu_angles(algorithm, params, recording)
+
+    @staticmethod
+    def _optical_track(ev, recording: str):
+        from handbench.optical.angles import OPTICAL_DOFS
+
+        t_o, opt, _ = ev.optical_on_glove_time(recording)
+        names = ev.model.joint_names
+        a = np.full((opt.shape[0], len(names)), np.nan)  # the thumb has no optical angles
+        for j, d in enumerate(OPTICAL_DOFS):
+            a[:, names.index(d)] = opt[:, j]
+        return t_o, a
+
+    def retune(self, sid: str, algorithm: str, overrides: dict) -> bool:
+        """After a gain change: re-pose that algorithm's hand if the viewer shows it."""
+        scene = self._scenes.get(sid)
+        if scene is None or scene.recording is None:
+            return False
+        self._params[sid][algorithm] = dict(overrides)
+        scene.set_track(algorithm, *self._track(sid, algorithm, scene.recording))
+        return True
+
+    def close(self, sid: str) -> bool:
+        with self._guard:
+            scene = self._scenes.pop(sid, None)
+        self._params.pop(sid, None)
+        if scene is not None:
+            scene.stop()
+        return scene is not None
+
+    def close_all(self) -> None:
+        for sid in list(self._scenes):
+            self.close(sid)

@@ -1,0 +1,170 @@
+"""One viser scene per open session: a skinned hand per algorithm and one for the optical
+reference, posed at one instant of one recording.
+
+The frontend's timeline owns the clock: it calls :meth:`HandScene.seek` and the bones follow, so the
+3D view and the plots' cursor show the same instant.  Bone poses are the hand model's forward
+kinematics (vectorised over the hands) of the joint angles interpolated at that instant; the hand's
+root stays fixed (palm down), so what differs between the hands is their joint angles alone.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from handbench.viewer.mesh import hand_mesh
+
+__all__ = ["HandScene", "HAND_NAMES", "replay_html"]
+
+HAND_NAMES = ("ekf", "gncf", "madgwick", "optical")
+_COLORS = {"ekf": "#e6b400", "gncf": "#d62728", "madgwick": "#1f77b4", "optical": "#000000"}  # = viz COLORS
+_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick", "optical": "optical (VICON)"}
+# hand frame (x dorsal, y distal, z radial) → viser's world (z up): palm down, fingers along +x
+_HAND_TO_WORLD = np.array([0.5, -0.5, -0.5, -0.5])  # wxyz: x_h → z, y_h → x, z_h → y
+
+
+def _rgb(hex_colour: str) -> tuple[int, int, int]:
+    return tuple(int(hex_colour[i:i + 2], 16) for i in (1, 3, 5))
+
+
+class HandScene:
+    """The hands of one session in a :class:`viser.ViserServer` on ``host`` (an ephemeral port by
+    default).  ``model`` is the subject's :class:`~handbench.model.hand.HandModel`."""
+
+    def __init__(self, model, *, host: str = "127.0.0.1", port: int = 0):
+        import viser
+
+        self.model = model
+        self.mesh = hand_mesh(model)
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.port = self.server.get_port()
+        self.layout = "side_by_side"
+        self.recording: str | None = None
+        self.t_s = 0.0
+        self._tracks: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._handles: dict = {}
+        self._lock = threading.Lock()
+        self.server.scene.set_up_direction("+z")
+        hl = model.hand_length_m
+        self.server.initial_camera.position = (-1.2 * hl, -2.6 * hl, 2.6 * hl)  # oblique, from the wrist side
+        self.server.initial_camera.look_at = (0.5 * hl, 0.0, 0.0)
+        self.server.scene.add_grid("/grid", width=0.8, height=0.8, cell_size=0.02, position=(0.1, 0.0, -0.04))
+
+    # ---- scene content ----------------------------------------------------------------------
+    def _offset(self, i: int) -> np.ndarray:
+        if self.layout == "overlay":
+            return np.zeros(3)
+        spacing = 1.1 * self.model.hand_length_m  # across the palm, with room for spread fingers
+        return np.array([0.0, (i - 1.5) * spacing, 0.0])
+
+    def set_recording(self, recording: str, tracks: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        """The hands to show: ``{name: (t_s (T,), joint angles (T, 20) rad)}`` on the glove's clock;
+        NaN angles (an optical DoF not seen) pose as 0."""
+        unknown = set(tracks) - set(HAND_NAMES)
+        if unknown:
+            raise ValueError(f"unknown hand(s) {sorted(unknown)}; expected some of {HAND_NAMES}")
+        with self._lock:
+            self.recording = recording
+            self._tracks = {k: (np.asarray(t, dtype=np.float64), np.asarray(a, dtype=np.float64))
+                            for k, (t, a) in tracks.items()}
+            self._rebuild()
+            self._pose()
+
+    def set_track(self, name: str, t_s: np.ndarray, angles_rad: np.ndarray) -> None:
+        """Replace one hand's angles (after a gain change) and re-pose it at the current instant."""
+        with self._lock:
+            if name not in self._tracks:
+                raise ValueError(f"no hand {name!r} in the scene")
+            self._tracks[name] = (np.asarray(t_s, dtype=np.float64), np.asarray(angles_rad, dtype=np.float64))
+            self._pose()
+
+    def set_layout(self, layout: str) -> None:
+        if layout not in ("side_by_side", "overlay"):
+            raise ValueError(f"layout must be 'side_by_side' or 'overlay', got {layout!r}")
+        with self._lock:
+            self.layout = layout
+            for i, name in enumerate(n for n in HAND_NAMES if n in self._handles):
+                mesh, label = self._handles[name]
+                mesh.position = self._offset(i)
+                label.position = self._offset(i) + np.array([0.0, 0.0, 0.06])
+                label.visible = layout == "side_by_side"
+
+    def _rebuild(self) -> None:
+        for mesh, label in self._handles.values():
+            mesh.remove()
+            label.remove()
+        self._handles = {}
+        m = self.mesh
+        for i, name in enumerate(n for n in HAND_NAMES if n in self._tracks):
+            overlay_ref = name == "optical"
+            mesh = self.server.scene.add_mesh_skinned(
+                f"/hands/{name}", m.vertices, m.faces, bone_wxyzs=m.bind_wxyz, bone_positions=m.bind_position,
+                skin_weights=m.skin_weights, color=_rgb(_COLORS[name]),
+                opacity=0.45 if overlay_ref else None, wxyz=_HAND_TO_WORLD, position=self._offset(i))
+            label = self.server.scene.add_label(f"/labels/{name}", _LABELS[name],
+                                                position=self._offset(i) + np.array([0.0, 0.0, 0.06]))
+            label.visible = self.layout == "side_by_side"
+            self._handles[name] = (mesh, label)
+
+    # ---- posing -----------------------------------------------------------------------------
+    def angles_at(self, t_s: float) -> dict[str, np.ndarray]:
+        """Each hand's joint angles (rad, (20,)) at glove time ``t_s`` (linear interpolation,
+        clamped to the recording)."""
+        out = {}
+        for name, (t, a) in self._tracks.items():
+            x = np.array([np.interp(t_s, t, a[:, j]) for j in range(a.shape[1])])
+            out[name] = np.where(np.isfinite(x), x, 0.0)
+        return out
+
+    def bone_poses(self, t_s: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``{hand: (wxyz (16, 4), position (16, 3))}`` in the hand frame at ``t_s``: forward
+        kinematics of all hands in one vectorised call."""
+        ang = self.angles_at(t_s)
+        names = list(ang)
+        if not names:
+            return {}
+        q, p = self.model.forward_kinematics(np.stack([ang[n] for n in names]))
+        return {n: (q[i], p[i]) for i, n in enumerate(names)}
+
+    def seek(self, t_s: float) -> None:
+        with self._lock:
+            self.t_s = float(t_s)
+            self._pose()
+
+    def _pose(self) -> None:
+        poses = self.bone_poses(self.t_s)
+        with self.server.atomic():
+            for name, (q, p) in poses.items():
+                mesh = self._handles[name][0]
+                for b, bone in enumerate(mesh.bones):
+                    bone.wxyz = q[b]
+                    bone.position = p[b]
+
+    def sent_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The bone poses last given to viser, per hand (what its clients were sent)."""
+        return {name: (np.array([b.wxyz for b in mesh.bones]), np.array([b.position for b in mesh.bones]))
+                for name, (mesh, _) in self._handles.items()}
+
+    def stop(self) -> None:
+        self.server.stop()
+
+
+def replay_html(model, tracks: dict[str, tuple[np.ndarray, np.ndarray]], *, t_start: float, t_end: float,
+                fps: float = 10.0, layout: str = "side_by_side") -> str:
+    """A self-contained HTML page replaying the hands from ``t_start`` to ``t_end`` (viser's scene
+    serialiser: the scene and every frame's bone poses, serialised once, with viser's client)."""
+    if not t_end > t_start:
+        raise ValueError(f"the replay needs t_end > t_start, got {t_start}..{t_end}")
+    scene = HandScene(model)
+    try:
+        scene.layout = layout
+        scene.t_s = t_start
+        scene.set_recording("replay", tracks)
+        ser = scene.server.get_scene_serializer()
+        for t in np.arange(t_start, t_end, 1.0 / fps):
+            scene.seek(float(t))
+            ser.insert_sleep(1.0 / fps)
+        return ser.as_html()
+    finally:
+        scene.stop()
