@@ -105,3 +105,29 @@ def test_report_cli(study, tmp_path, capsys):
     assert doc["algorithms"] == ["madgwick", "ekf"] and len(doc["subjects"]) == 3
     assert main(["report", str(tmp_path / "empty")]) == 2
     assert "not a session folder" in capsys.readouterr().err
+
+
+def test_report_embeds_a_self_contained_3d_replay(study, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    from handbench.report.replay import study_replay
+
+    _, st = study
+    replay = study_replay(st, seconds=6.0, fps=5)
+    page_file = write_html(st, tmp_path / "report.html", replay)
+    text = page_file.read_text()
+    assert text.count("__VISER_EMBED_DATA__") == 1 and 'id="replay"' in text
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+            "--no-first-run", "--disable-background-networking", "--disable-component-update"])
+        ctx = browser.new_context(offline=True, viewport={"width": 1280, "height": 900})
+        page = ctx.new_page()
+        page.goto(page_file.as_uri())
+        frame = page.frame_locator("#replay")
+        frame.locator("canvas").first.wait_for(timeout=60000)  # viser's player drew its scene offline
+        page.locator("#replay").scroll_into_view_if_needed()
+        page.screenshot(path=str(tmp_path / "report-replay.png"))
+        browser.close()
+    with pytest.raises(ValueError, match="example traces"):
+        study_replay({**st, "example_traces": {}})

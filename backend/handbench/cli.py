@@ -262,7 +262,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
         except SessionError as e:
             bar.close()
             return _print_session_error("study", e)
-    written = [write_html(study, args.out)]
+    replay = None
+    if args.replay:
+        from handbench.report.replay import study_replay
+
+        replay = study_replay(study)
+    written = [write_html(study, args.out, replay)]
     if args.pdf:
         written.append(write_pdf(study, args.pdf))
     if args.csv:
@@ -351,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="report.html", help="self-contained HTML report (default report.html)")
     p.add_argument("--pdf", metavar="FILE", help="also write a PDF")
     p.add_argument("--csv", metavar="DIR", help="also write CSV files and study.json with every number")
+    p.add_argument("--replay", action="store_true",
+                   help="embed a 3D replay of the first subject's circular pointing (viser; adds ≈ 2 MB)")
     p.add_argument("--filters", nargs="+", choices=sorted(FILTERS), metavar="FILTER")
     p.add_argument("--set", action="append", metavar="FILTER.NAME=VALUE")
     p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical")

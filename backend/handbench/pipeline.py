@@ -418,7 +418,8 @@ class Evaluator:
         unknown = sorted(set(overrides) - set(filters))
         if unknown:
             raise ValueError(f"--set names filter(s) {', '.join(unknown)} that are not evaluated")
-        result = {"session": self.session.subject_id, "method": self.method, "algorithms": {}, "traces": {}}
+        result = {"session": self.session.subject_id, "method": self.method, "hand_length_m": self.session.hand_length_m,
+                  "algorithms": {}, "traces": {}}
         h = hashlib.sha256()
         for r in self.session.recordings:
             h.update(r.glove.gyr_rad_s.tobytes())

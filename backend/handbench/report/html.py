@@ -19,7 +19,9 @@ th{background:#f0f0f0}td.num{text-align:right;white-space:nowrap}td.test{font-si
 .fig{width:100%;height:420px;margin:1rem 0}code{font-size:.9em}h2{margin-top:2rem}"""
 
 
-def render_html(study: dict) -> str:
+def render_html(study: dict, replay: str | None = None) -> str:
+    """The report page; ``replay`` (a self-contained viser page, see ``report.replay``) is embedded
+    as an iframe when given."""
     import plotly.offline
 
     algos = study["algorithms"]
@@ -49,14 +51,24 @@ Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonfe
 <h2>Table II</h2>
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
 <h2>Figures</h2>{divs}
+{_replay_section(replay)}
 <h2>Parameters</h2><ul id="params">{params}</ul>
 <h2>Provenance</h2><p>{html.escape(study['provenance']['software'])}</p><ul id="provenance">{sessions}</ul>
 <script>{plots}</script></body></html>"""
 
 
-def write_html(study: dict, path: str | Path) -> Path:
+def _replay_section(replay: str | None) -> str:
+    if not replay:
+        return ""
+    return ("<h2>3D replay</h2><p>The first subject's circular pointing, one hand per algorithm beside the "
+            "optical reference (drag to orbit; the bar below plays and seeks).</p>"
+            f'<iframe id="replay" title="3D replay" style="width:100%;height:560px;border:1px solid #ccc" '
+            f'srcdoc="{html.escape(replay, quote=True)}"></iframe>')
+
+
+def write_html(study: dict, path: str | Path, replay: str | None = None) -> Path:
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(render_html(study), encoding="utf-8")
+    tmp.write_text(render_html(study, replay), encoding="utf-8")
     os.replace(tmp, path)
     return path
