@@ -129,6 +129,11 @@ def test_run_with_streamed_progress_and_result(client):
     assert got["t0_s"] == want["t_s"][0]
     # float32 + base64: ≈ 4/3 × 4 bytes per value, a third of the JSON numbers
     assert len(json.dumps(got)) < 0.5 * len(json.dumps(_lists(want)))
+    # the session's comparison report carries the result's own numbers
+    r = client.get(f"/api/runs/{rid}/report")
+    assert r.status_code == 200 and "attachment" in r.headers["content-disposition"]
+    v = res["algorithms"]["ekf"]["table_ii"]["static_dof_error_deg"]
+    assert f"<td class=num>{v:.2f}</td>" in r.text and "Plotly.newPlot('fig-dof_errors'" in r.text
     r = client.get(f"/api/runs/{rid}/traces", params={"recording": "nope"})
     assert r.status_code == 404 and r.json()["field"] == "recording"
 
@@ -214,3 +219,14 @@ def test_upload_as_files_in_one_request(client):
     assert r.status_code == 422 and r.json()["code"] == "unsafe_path"
     r = client.post("/api/sessions", files=[("files", ("glove/x.csv", b"t_s\n0\n"))])
     assert r.status_code == 422 and "session.json" in r.json()["message"]
+
+
+def test_filters_describe_the_paper_gains(client):
+    info = {f["name"]: f for f in client.get("/api/filters").json()}
+    assert set(info) == {"ekf", "gncf", "madgwick"}
+    for name, f in info.items():
+        p = make_params(name)
+        for g in f["gains"]:
+            assert g["default"] == getattr(p, g["name"]) and g["min"] <= g["default"] <= g["max"]
+    assert {g["name"] for g in info["madgwick"]["gains"]} >= {"beta", "zeta", "beta_startup"}
+    assert [g["name"] for g in info["gncf"]["gains"]] == ["alpha"]

@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse
 from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
-from handbench.api.routes import runs, sessions, studies, tune, viewer
+from handbench.api.routes import filters, runs, sessions, studies, tune, viewer
 from handbench.api.settings import Settings
 from handbench.api.storage import Store
 from handbench.api.viewers import Viewers
@@ -23,6 +23,7 @@ from handbench.api.viewers import Viewers
 __all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
 
 SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulated" / "S01"
+FRONTEND_DIST = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -41,7 +42,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.jobs = Jobs(app.state.store)
     app.state.viewers = Viewers(app.state.jobs)
     install_error_handlers(app)
-    for r in (sessions.router, runs.router, tune.router, studies.router, viewer.router):
+    for r in (sessions.router, runs.router, tune.router, studies.router, viewer.router, filters.router):
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"])
@@ -75,6 +76,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.cors_origin:
         app.add_middleware(CORSMiddleware, allow_origins=[settings.cors_origin], allow_methods=["*"],
                            allow_headers=["*"])
+    dist = settings.frontend_dir or FRONTEND_DIST
+    if (dist / "index.html").is_file():  # the dashboard, after every API route
+        from fastapi.staticfiles import StaticFiles
+
+        app.mount("/", StaticFiles(directory=dist, html=True), name="dashboard")
     if settings.import_sample and not app.state.store.sessions() and SAMPLE_SESSION.is_dir():
         sessions.import_session(app.state.store, SAMPLE_SESSION)
     return app

@@ -128,3 +128,19 @@ class BonePoses(BaseModel):
     bones: list[str]
     wxyz: list[list[float]] = Field(description="segment → hand frame, per bone")
     position_m: list[list[float]]
+
+
+class GainInfo(BaseModel):
+    name: str
+    label: str
+    unit: str
+    default: float = Field(description="the paper's value")
+    min: float
+    max: float
+    scale: Literal["linear", "log"]
+
+
+class FilterInfo(BaseModel):
+    name: FilterName
+    label: str
+    gains: list[GainInfo]

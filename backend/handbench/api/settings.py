@@ -11,7 +11,9 @@ class Settings(BaseSettings):
     """``HANDBENCH_DATA_DIR``, ``HANDBENCH_HOST``, ``HANDBENCH_PORT``, ``HANDBENCH_ACCESS_TOKEN``
     (when set, every route needs ``Authorization: Bearer <token>``), ``HANDBENCH_CORS_ORIGIN``
     (the frontend's origin; none by default), ``HANDBENCH_MAX_UPLOAD_MB``,
-    ``HANDBENCH_IMPORT_SAMPLE`` (import the bundled sample session on first start)."""
+    ``HANDBENCH_IMPORT_SAMPLE`` (import the bundled sample session on first start),
+    ``HANDBENCH_FRONTEND_DIR`` (the built dashboard to serve at ``/``; default ``frontend/dist``
+    of this checkout, served when it exists)."""
 
     model_config = SettingsConfigDict(env_prefix="HANDBENCH_")
 
@@ -22,3 +24,4 @@ class Settings(BaseSettings):
     cors_origin: str | None = None
     max_upload_mb: int = 500
     import_sample: bool = True
+    frontend_dir: Path | None = None

@@ -89,6 +89,22 @@ def run_result(request: Request, run_id: str) -> dict:
     return request.app.state.store.result(run_id)
 
 
+@router.get("/api/runs/{run_id}/report", responses={**ERRORS, 200: {"content": {"text/html": {}}}})
+def run_report(request: Request, run_id: str):
+    """The session's comparison report: self-contained HTML (Table II values per algorithm, the
+    figures, gains, synchronisation, provenance)."""
+    from fastapi.responses import HTMLResponse
+
+    from handbench.report.session_html import render_session_html
+
+    r = _run_or_404(request, run_id)
+    if r["status"] != "done":
+        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
+    result = request.app.state.store.result(run_id)
+    name = f"handbench-{result['session']}-{run_id}.html"
+    return HTMLResponse(render_session_html(result), headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
 @router.get("/api/runs/{run_id}/traces", response_model=RunTraces, responses=ERRORS)
 def run_traces(request: Request, run_id: str, recording: str) -> RunTraces:
     """Joint angles of one recording for every filter of a finished run, at the run's gains, decimated
