@@ -284,14 +284,21 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from handbench.api.app import create_app
+    from handbench.api.app import FRONTEND_DIST, create_app
     from handbench.api.settings import Settings
 
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port), ("data_dir", args.data_dir)) if v is not None}
     settings = Settings(**overrides)
     app = create_app(settings)
-    print(f"handbench {__version__}: serving on http://{settings.host}:{settings.port}/ "
-          f"(data in {settings.data_dir})", flush=True)
+    dist = settings.frontend_dir or FRONTEND_DIST
+    where = f"http://{settings.host}:{settings.port}/"
+    if (dist / "index.html").is_file():
+        print(f"handbench {__version__}: the dashboard is at {where}  (data in {settings.data_dir})", flush=True)
+    else:
+        print(f"handbench {__version__}: API at {where}api/ (data in {settings.data_dir}); the dashboard is not "
+              f"built — run scripts/setup", flush=True)
+    if settings.access_token:
+        print(f"  access token set: open {where}?token=…", flush=True)
     uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="warning")
     return 0
 

@@ -73,9 +73,74 @@ class Traces(BaseModel):
     vicon_drift: float | None = None
 
 
+class RepeatPerDof(BaseModel):
+    dofs: list[str]
+    range_deg: list[float | None]
+    sd_deg: list[float | None]
+
+
+class StaticPerDof(BaseModel):
+    dofs: list[str]
+    error_deg: list[float | None]
+
+
+class GraspError(BaseModel):
+    label: str
+    trial: int
+    pose_error_deg: float | None
+    dof_error_deg: list[float | None] = Field(description="per DoF of static_per_dof.dofs")
+
+
+class Metrics(BaseModel):
+    """The paper's outcome measures (degrees; CPU time in s).  A run fills every field; a tune call
+    the fields of its recording's kind."""
+    repeat_flat_range_deg: float | None = None
+    repeat_flat_sd_deg: float | None = None
+    repeat_flat_per_dof: RepeatPerDof | None = None
+    repeat_clenched_range_deg: float | None = None
+    repeat_clenched_sd_deg: float | None = None
+    repeat_clenched_per_dof: RepeatPerDof | None = None
+    cpu_time_s: float | None = None
+    static_dof_error_deg: float | None = None
+    static_pose_error_deg: float | None = None
+    static_per_dof: StaticPerDof | None = None
+    static_per_grasp: list[GraspError] | None = None
+    pointing_rmse_deg: float | None = None
+    pointing_rmse_per_trial_deg: list[float | None] | None = None
+    pointing_trials: list[list[float]] | None = Field(None, description="each trial's [start, end] glove time, s")
+
+
+class AlgorithmResult(BaseModel):
+    params: dict[str, float | bool | int]
+    metrics: Metrics
+    table_ii: dict[str, float | None]
+
+
+class SyncInfo(BaseModel):
+    offset_s: float
+    drift: float
+
+
+class Provenance(BaseModel):
+    software: str
+    input_sha256: str
+    calibration_sha256: str
+    joint_angles: str
+    sync_reference: str
+
+
+class RunResult(BaseModel):
+    session: str
+    method: str
+    hand_length_m: float | None = None
+    algorithms: dict[FilterName, AlgorithmResult]
+    sync: dict[str, SyncInfo]
+    provenance: Provenance
+
+
 class TuneResult(BaseModel):
-    params: dict
-    metrics: dict
+    params: dict[str, float | bool | int]
+    metrics: Metrics
     traces: Traces
 
 
@@ -144,3 +209,21 @@ class FilterInfo(BaseModel):
     name: FilterName
     label: str
     gains: list[GainInfo]
+
+
+class TableRow(BaseModel):
+    field: str
+    label: str
+    cells: list[str] = Field(description="mean ± SD per algorithm, formatted as in the report")
+    test: str
+    posthoc: str
+
+
+class StudyStatistics(BaseModel):
+    algorithms: list[FilterName]
+    subjects: list[str]
+    method: str
+    table_ii: list[TableRow]
+    tables: dict[str, list[list[float | None]]] = Field(description="per metric: subjects × algorithms")
+    statistics: dict
+    provenance: dict

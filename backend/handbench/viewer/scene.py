@@ -14,12 +14,13 @@ import threading
 import numpy as np
 
 from handbench.viewer.mesh import hand_mesh
+from handbench.viz.report import COLORS, LABELS
 
 __all__ = ["HandScene", "HAND_NAMES", "replay_html"]
 
 HAND_NAMES = ("ekf", "gncf", "madgwick", "optical")
-_COLORS = {"ekf": "#e6b400", "gncf": "#d62728", "madgwick": "#1f77b4", "optical": "#000000"}  # = viz COLORS
-_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick", "optical": "optical (VICON)"}
+_COLORS = COLORS
+_LABELS = {**LABELS, "optical": "optical (VICON)"}
 # hand frame (x dorsal, y distal, z radial) → viser's world (z up): palm down, fingers along +x
 _HAND_TO_WORLD = np.array([0.5, -0.5, -0.5, -0.5])  # wxyz: x_h → z, y_h → x, z_h → y
 
@@ -46,6 +47,8 @@ class HandScene:
         self._handles: dict = {}
         self._lock = threading.Lock()
         self.server.scene.set_up_direction("+z")
+        self.server.gui.configure_theme(control_layout="collapsible", control_width="small", show_logo=False,
+                                        show_share_button=False)
         hl = model.hand_length_m
         self.server.initial_camera.position = (-1.2 * hl, -2.6 * hl, 2.6 * hl)  # oblique, from the wrist side
         self.server.initial_camera.look_at = (0.5 * hl, 0.0, 0.0)

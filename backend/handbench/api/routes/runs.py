@@ -11,7 +11,7 @@ from fastapi.responses import StreamingResponse
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.encoding import encode_traces
-from handbench.api.models import RunInfo, RunRequest, RunTraces
+from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
 from handbench.api.routes import check_overrides
 
 router = APIRouter(tags=["runs"])
@@ -80,7 +80,7 @@ async def run_events(request: Request, run_id: str):
     return StreamingResponse(stream(), media_type="text/event-stream")
 
 
-@router.get("/api/runs/{run_id}/result", responses=ERRORS)
+@router.get("/api/runs/{run_id}/result", response_model=RunResult, responses=ERRORS)
 def run_result(request: Request, run_id: str) -> dict:
     """Every metric per algorithm, the synchronisation and the provenance of a finished run."""
     r = _run_or_404(request, run_id)

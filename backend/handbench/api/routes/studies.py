@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
-from handbench.api.models import StudyInfo, StudyRequest
+from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
 from handbench.api.routes import check_overrides
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
@@ -66,11 +66,16 @@ def delete_study(request: Request, study_id: str) -> None:
     request.app.state.store.delete_study(study_id)
 
 
-@router.get("/{study_id}/statistics", responses=ERRORS)
+@router.get("/{study_id}/statistics", response_model=StudyStatistics, responses=ERRORS)
 def study_statistics(request: Request, study_id: str) -> dict:
-    """Table II per subject and the statistics of every metric."""
+    """Table II per subject, the statistics of every metric, and Table II's rows as the report
+    prints them."""
+    from handbench.report.export import table_ii_rows
+
     res = _result(request, study_id)
-    return {k: res[k] for k in ("algorithms", "subjects", "method", "tables", "statistics", "provenance")}
+    out = {k: res[k] for k in ("algorithms", "subjects", "method", "tables", "statistics", "provenance")}
+    out["table_ii"] = table_ii_rows(res)
+    return out
 
 
 @router.get("/{study_id}/report", responses={**ERRORS, 200: {"content": {"text/html": {}, "application/pdf": {},

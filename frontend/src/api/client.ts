@@ -1,0 +1,129 @@
+// The typed API client: paths and types generated from shared/openapi.json (npm run gen), the
+// request code from openapi-fetch.  Uploads (which need progress) and server-sent events (which
+// need the Authorization header) go through the small helpers below, typed with the same schema.
+import createClient, { type Middleware } from "openapi-fetch";
+import type { components, paths } from "./schema";
+
+export type Schemas = components["schemas"];
+export type SessionInfo = Schemas["SessionInfo"];
+export type RunInfo = Schemas["RunInfo"];
+export type Traces = Schemas["Traces"];
+export type TuneResult = Schemas["TuneResult"];
+export type FilterInfo = Schemas["FilterInfo"];
+export type StudyInfo = Schemas["StudyInfo"];
+export type ApiErrorBody = Schemas["ErrorBody"];
+
+const TOKEN_KEY = "handbench-token";
+
+/** The access token: from `?token=` once (then kept for the tab), else none. */
+export function accessToken(): string | null {
+  const fromUrl = new URLSearchParams(window.location.search).get("token");
+  if (fromUrl) sessionStorage.setItem(TOKEN_KEY, fromUrl);
+  return sessionStorage.getItem(TOKEN_KEY);
+}
+
+function authHeaders(): Record<string, string> {
+  const t = accessToken();
+  return t ? { Authorization: `Bearer ${t}` } : {};
+}
+
+const auth: Middleware = {
+  onRequest({ request }) {
+    for (const [k, v] of Object.entries(authHeaders())) request.headers.set(k, v);
+    return request;
+  },
+};
+
+export const api = createClient<paths>({ baseUrl: window.location.origin });
+api.use(auth);
+
+/** The message of an API error body (`{code, message, field}`), or a fallback. */
+export function errorText(err: unknown, fallback = "request failed"): string {
+  if (err && typeof err === "object" && "message" in err) {
+    const e = err as { message: string; field?: string | null };
+    return e.field ? `${e.message} (${e.field})` : e.message;
+  }
+  return fallback;
+}
+
+/** Upload a session (one .zip as `file`, or a folder's files as `files`) with upload progress. */
+export function uploadSession(
+  parts: { zip?: File; files?: { file: File; path: string }[] },
+  onProgress: (fraction: number) => void,
+): Promise<SessionInfo> {
+  const form = new FormData();
+  if (parts.zip) form.append("file", parts.zip, parts.zip.name);
+  for (const f of parts.files ?? []) form.append("files", f.file, f.path);
+  return new Promise((resolve, reject) => {
+    const xhr = new XMLHttpRequest();
+    xhr.open("POST", "/api/sessions");
+    for (const [k, v] of Object.entries(authHeaders())) xhr.setRequestHeader(k, v);
+    xhr.upload.onprogress = (e) => e.lengthComputable && onProgress(e.loaded / e.total);
+    xhr.onload = () => {
+      let body: unknown = null;
+      try {
+        body = JSON.parse(xhr.responseText);
+      } catch {
+        /* not JSON */
+      }
+      if (xhr.status === 201) resolve(body as SessionInfo);
+      else reject(new Error(errorText(body, `upload failed (HTTP ${xhr.status})`)));
+    };
+    xhr.onerror = () => reject(new Error("upload failed: the service is not reachable"));
+    xhr.send(form);
+  });
+}
+
+/** Follow a run's server-sent progress events until it ends (fetch-based, so the token travels). */
+export async function followRun(runId: string, onEvent: (run: RunInfo) => void, signal?: AbortSignal): Promise<RunInfo> {
+  const res = await fetch(`/api/runs/${runId}/events`, { headers: authHeaders(), signal });
+  if (!res.ok || !res.body) throw new Error(`progress stream failed (HTTP ${res.status})`);
+  const reader = res.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buf = "";
+  let last: RunInfo | null = null;
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) break;
+    buf += value;
+    let cut: number;
+    while ((cut = buf.indexOf("\n\n")) >= 0) {
+      const block = buf.slice(0, cut);
+      buf = buf.slice(cut + 2);
+      const data = block.split("\n").find((l) => l.startsWith("data:"));
+      if (data) {
+        last = JSON.parse(data.slice(5)) as RunInfo;
+        onEvent(last);
+      }
+    }
+  }
+  if (!last) throw new Error("the progress stream ended without an event");
+  return last;
+}
+
+/** Download an authenticated GET as a file. */
+export async function download(path: string, filename: string): Promise<void> {
+  const res = await fetch(path, { headers: authHeaders() });
+  if (!res.ok) {
+    let body: unknown = null;
+    try {
+      body = await res.json();
+    } catch {
+      /* not JSON */
+    }
+    throw new Error(errorText(body, `export failed (HTTP ${res.status})`));
+  }
+  const url = URL.createObjectURL(await res.blob());
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}
+
+/** The viewer page's address (the token passed once; the service then sets a cookie). */
+export function viewerUrl(path: string): string {
+  const t = accessToken();
+  return t ? `${path}?token=${encodeURIComponent(t)}` : path;
+}

@@ -1,0 +1,332 @@
+import { useCallback, useEffect, useMemo, useRef, useState } from "react";
+import {
+  api, download, errorText, followRun, viewerUrl,
+  type FilterInfo, type RunInfo, type Schemas, type SessionInfo, type Traces,
+} from "../api/client";
+import { GainPanel } from "../components/GainPanel";
+import { Plot } from "../components/Plot";
+import { Progress } from "../components/Progress";
+import { Timeline } from "../components/Timeline";
+import { ALGORITHMS, COLORS, LABELS, type Algorithm } from "../lib/algorithms";
+import {
+  dofErrors, fmt, merged, pointingRmse, poseErrors, repeatability, TABLE_II, type Figure, type Metrics,
+} from "../lib/figures";
+import { overrides, type GainSpec } from "../lib/gains";
+import { latest, type Latest } from "../lib/latest";
+import { errorSeries, rows, timeAxis } from "../lib/traces";
+
+type RunResult = Schemas["RunResult"];
+type Gains = Record<Algorithm, Record<string, number>>;
+
+interface Decoded {
+  t: Float64Array;
+  dofs: string[];
+  imu: Float32Array[];
+  opticalDofs: string[];
+  optical: Float32Array[];
+}
+
+function decode(tr: Traces): Decoded {
+  return {
+    t: timeAxis(tr.t0_s, tr.rate_hz, tr.n),
+    dofs: tr.dofs,
+    imu: rows(tr.imu_deg),
+    opticalDofs: tr.optical_dofs ?? [],
+    optical: tr.optical_deg ? rows(tr.optical_deg) : [],
+  };
+}
+
+/** The recording's own headline error for a filter (what the slider changes). */
+function recordingError(kind: string, m: Metrics | undefined): { label: string; value: number | null | undefined } {
+  if (!m) return { label: "", value: null };
+  if (kind === "circular_pointing") return { label: "pointing RMSE", value: m.pointing_rmse_deg };
+  if (kind === "static_grasps") return { label: "static DoF error", value: m.static_dof_error_deg };
+  if (kind === "repeatability_flat") return { label: "repeatability SD (flat)", value: m.repeat_flat_sd_deg };
+  if (kind === "repeatability_clenched") return { label: "repeatability SD (clenched)", value: m.repeat_clenched_sd_deg };
+  return { label: "", value: null };
+}
+
+export function Dashboard({ sessionId }: { sessionId: string }) {
+  const [session, setSession] = useState<SessionInfo | null>(null);
+  const [filters, setFilters] = useState<FilterInfo[]>([]);
+  const [run, setRun] = useState<RunInfo | null>(null);
+  const [result, setResult] = useState<RunResult | null>(null);
+  const [error, setError] = useState<string | null>(null);
+  const [recording, setRecording] = useState<string>("");
+  const [dof, setDof] = useState("I_MCP_flex");
+  const [runTraces, setRunTraces] = useState<Partial<Record<Algorithm, Decoded>>>({});
+  const [tuned, setTuned] = useState<Partial<Record<Algorithm, { traces: Decoded; metrics: Metrics }>>>({});
+  const [gains, setGains] = useState<Gains | null>(null);
+  const [busy, setBusy] = useState<Partial<Record<Algorithm, boolean>>>({});
+  const [tuneErr, setTuneErr] = useState<Partial<Record<Algorithm, string | null>>>({});
+  const [t, setT] = useState(0);
+  const [viewer, setViewer] = useState<string | null>(null);
+  const [layout3d, setLayout3d] = useState<"side_by_side" | "overlay">("side_by_side");
+  const [working, setWorking] = useState<RunInfo | null>(null);
+
+  // ---- loading ---------------------------------------------------------------------------
+  const loadRun = useCallback(async () => {
+    const { data: runs, error } = await api.GET("/api/sessions/{session_id}/runs", { params: { path: { session_id: sessionId } } });
+    if (error) return setError(errorText(error));
+    const last = [...runs].reverse().find((r) => r.status === "done") ?? null;
+    setRun(last);
+    if (last) {
+      const { data, error } = await api.GET("/api/runs/{run_id}/result", { params: { path: { run_id: last.id } } });
+      if (error) return setError(errorText(error));
+      setResult(data);
+    }
+  }, [sessionId]);
+
+  useEffect(() => {
+    (async () => {
+      const s = await api.GET("/api/sessions/{session_id}", { params: { path: { session_id: sessionId } } });
+      if (s.error) return setError(errorText(s.error));
+      setSession(s.data);
+      const rec = s.data.recordings.find((r) => r.kind === "circular_pointing") ?? s.data.recordings.find((r) => r.has_vicon);
+      setRecording(rec?.id ?? s.data.recordings[0].id);
+      const f = await api.GET("/api/filters");
+      if (f.data) setFilters(f.data);
+      await loadRun();
+    })();
+  }, [sessionId, loadRun]);
+
+  // the gains start at the run's
+  useEffect(() => {
+    if (!result || !filters.length) return;
+    const g = {} as Gains;
+    for (const f of filters) {
+      const p = result.algorithms[f.name]?.params ?? {};
+      g[f.name] = Object.fromEntries(f.gains.map((s) => [s.name, typeof p[s.name] === "number" ? (p[s.name] as number) : s.default]));
+    }
+    setGains(g);
+  }, [result, filters]);
+
+  const kind = session?.recordings.find((r) => r.id === recording)?.kind ?? "";
+  const duration = session?.recordings.find((r) => r.id === recording)?.duration_s ?? 0;
+
+  // the run's traces of the chosen recording; the viewer follows the recording
+  useEffect(() => {
+    if (!run || !recording) return;
+    setTuned({});
+    (async () => {
+      const { data, error } = await api.GET("/api/runs/{run_id}/traces", { params: { path: { run_id: run.id }, query: { recording } } });
+      if (error) return setError(errorText(error));
+      setRunTraces(Object.fromEntries(Object.entries(data.filters).map(([k, v]) => [k, decode(v)])));
+    })();
+  }, [run, recording]);
+
+  useEffect(() => {
+    if (!run || !recording || !result) return;
+    (async () => {
+      const ov = Object.fromEntries(Object.entries(result.algorithms).map(([k, v]) => [k, v.params]));
+      const { data, error } = await api.POST("/api/sessions/{session_id}/viewer", {
+        params: { path: { session_id: sessionId } },
+        body: { recording, t_s: 0, layout: layout3d, overrides: ov as never },
+      });
+      if (error) return setError(errorText(error));
+      setViewer(data.url);
+      setT(0);
+    })();
+    // layout changes go through PATCH below, not a re-open
+    // eslint-disable-next-line react-hooks/exhaustive-deps
+  }, [run, recording, result, sessionId]);
+
+  // ---- live tuning (debounced, latest wins, per filter) ----------------------------------------
+  const tuners = useRef<Partial<Record<Algorithm, Latest<Record<string, number>>>>>({});
+  useEffect(() => {
+    const made: Partial<Record<Algorithm, Latest<Record<string, number>>>> = {};
+    for (const f of filters) {
+      const name = f.name;
+      made[name] = latest(
+        120,
+        async (values, signal) => {
+          setBusy((b) => ({ ...b, [name]: true }));
+          const { data, error } = await api.POST("/api/sessions/{session_id}/tune", {
+            params: { path: { session_id: sessionId } },
+            body: { filter: name, params: overrides(f.gains as GainSpec[], values), recording },
+            signal,
+          });
+          if (error) throw new Error(errorText(error));
+          return data;
+        },
+        (data) => {
+          setTuned((x) => ({ ...x, [name]: { traces: decode(data.traces), metrics: data.metrics } }));
+          setBusy((b) => ({ ...b, [name]: false }));
+          setTuneErr((e) => ({ ...e, [name]: null }));
+        },
+        (err) => {
+          setBusy((b) => ({ ...b, [name]: false }));
+          setTuneErr((e) => ({ ...e, [name]: err instanceof Error ? err.message : String(err) }));
+        },
+      );
+    }
+    tuners.current = made;
+    return () => Object.values(made).forEach((l) => l?.cancel());
+  }, [filters, sessionId, recording]);
+
+  const changeGains = (name: Algorithm, values: Record<string, number>) => {
+    setGains((g) => (g ? { ...g, [name]: values } : g));
+    tuners.current[name]?.push(values);
+  };
+
+  // ---- the shared clock --------------------------------------------------------------------
+  const seeker = useMemo(
+    () => latest<number, unknown>(0, (ts, signal) =>
+      api.PATCH("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } }, body: { t_s: ts }, signal }),
+    () => {}),
+    [sessionId],
+  );
+  const onTime = useCallback((ts: number) => {
+    setT(ts);
+    seeker.push(ts);
+  }, [seeker]);
+  const setLayout = async (l: "side_by_side" | "overlay") => {
+    setLayout3d(l);
+    await api.PATCH("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } }, body: { layout: l } });
+  };
+
+  // ---- derived plot data ---------------------------------------------------------------------
+  const shown = (a: Algorithm): Decoded | undefined => tuned[a]?.traces ?? runTraces[a];
+  const metrics = useMemo(() => {
+    const m = {} as Record<Algorithm, Metrics>;
+    if (result) for (const a of ALGORITHMS) if (result.algorithms[a]) m[a] = merged(result.algorithms[a].metrics, tuned[a]?.metrics);
+    return m;
+  }, [result, tuned]);
+  const dofs = runTraces.madgwick?.dofs ?? runTraces.ekf?.dofs ?? [];
+
+  const traceFigure = (a: Algorithm): { fig: Figure; rmse: number } => {
+    const d = shown(a);
+    if (!d) return { fig: { data: [], layout: {} }, rmse: NaN };
+    const j = d.dofs.indexOf(dof);
+    const k = d.opticalDofs.indexOf(dof);
+    const x = Array.from(d.t);
+    const data: object[] = [{ type: "scatter", mode: "lines", name: LABELS[a], x, y: Array.from(d.imu[j] ?? []), line: { color: COLORS[a], width: 1.5 } }];
+    let rmse = NaN;
+    if (k >= 0) {
+      const opt = d.optical[k];
+      const { err, rmse: r } = errorSeries(d.imu[j], opt);
+      rmse = r;
+      data.unshift({ type: "scatter", mode: "lines", name: "VICON", x, y: Array.from(opt, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#000", dash: "dash", width: 1 } });
+      data.push({ type: "scatter", mode: "lines", name: "error", x, y: Array.from(err, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#888", width: 1 }, yaxis: "y2" });
+    }
+    return {
+      fig: {
+        data,
+        layout: {
+          title: { text: `${LABELS[a]} — ${dof}`, font: { size: 13 } },
+          xaxis: { title: { text: "time (s)" } },
+          yaxis: { title: { text: "angle (°)" } },
+          yaxis2: { title: { text: "error (°)" }, overlaying: "y", side: "right", showgrid: false },
+          margin: { l: 45, r: 45, t: 30, b: 75 },
+          legend: { orientation: "h", y: -0.32 },
+        },
+      },
+      rmse,
+    };
+  };
+
+  const rerun = async () => {
+    if (!gains) return;
+    const ov = Object.fromEntries(filters.map((f) => [f.name, overrides(f.gains as GainSpec[], gains[f.name])]));
+    const { data, error } = await api.POST("/api/sessions/{session_id}/runs", { params: { path: { session_id: sessionId } }, body: { overrides: ov as never } });
+    if (error) return setError(errorText(error));
+    setWorking(data);
+    const end = await followRun(data.id, setWorking);
+    setWorking(null);
+    if (end.status !== "done") return setError(`processing ${end.status}: ${end.error ?? ""}`);
+    await loadRun();
+  };
+
+  const cursor = Math.round(t * 10) / 10; // the plots' cursor moves in 0.1 s steps (cheap redraws)
+  if (error && !session) return <main><p className="error" role="alert">{error}</p></main>;
+  if (!session) return <main><p>Loading…</p></main>;
+  return (
+    <main className="dashboard">
+      <header className="bar">
+        <h1>Session {session.subject}</h1>
+        <label>Recording{" "}
+          <select value={recording} onChange={(e) => setRecording(e.target.value)} data-testid="recording">
+            {session.recordings.map((r) => <option key={r.id} value={r.id}>{r.id} ({r.kind}, {r.duration_s.toFixed(0)} s)</option>)}
+          </select>
+        </label>
+        <label>DoF{" "}
+          <select value={dof} onChange={(e) => setDof(e.target.value)} data-testid="dof">
+            {dofs.map((d) => <option key={d}>{d}</option>)}
+          </select>
+        </label>
+        {run && <button type="button" data-testid="export-report" onClick={() => download(`/api/runs/${run.id}/report`, `handbench-${session.subject}.html`).catch((e) => setError(String(e.message ?? e)))}>Export report (HTML)</button>}
+        <button type="button" onClick={rerun} disabled={!!working || !gains}>Re-run every recording with these gains</button>
+      </header>
+      {working && <Progress label={`processing: ${working.step}`} fraction={working.progress} testId="rerun-progress" />}
+      {error && <p className="error" role="alert">{error}</p>}
+      {!run && <p>This session has no finished run yet. <button type="button" onClick={rerun}>Process it</button></p>}
+      {run && result && gains && (
+        <>
+          <section className="gain-row">
+            {filters.map((f) => (
+              <GainPanel key={f.name} info={f} values={gains[f.name]} onChange={(v) => changeGains(f.name, v)}
+                busy={!!busy[f.name]} error={tuneErr[f.name] ?? null} />
+            ))}
+          </section>
+          <section className="traces">
+            {ALGORITHMS.map((a) => {
+              const { fig, rmse } = traceFigure(a);
+              const headline = recordingError(kind, metrics[a]);
+              return (
+                <div key={a} className="trace">
+                  <Plot fig={fig} testId={`trace-${a}`} cursor={cursor} height={260} />
+                  <p className="num">
+                    <span data-testid={`dof-rmse-${a}`}>{dof} RMSE {fmt(rmse)}°</span>
+                    {headline.label && <> · <span data-testid={`rec-error-${a}`}>{headline.label} {fmt(headline.value)}°</span></>}
+                  </p>
+                </div>
+              );
+            })}
+          </section>
+          <section className="viewer-row">
+            <div className="viewer">
+              <div className="bar">
+                <h2>3D view</h2>
+                <label><input type="radio" checked={layout3d === "side_by_side"} onChange={() => setLayout("side_by_side")} /> side by side</label>
+                <label><input type="radio" checked={layout3d === "overlay"} onChange={() => setLayout("overlay")} /> overlaid</label>
+              </div>
+              {viewer && <iframe title="3D hands" src={viewerUrl(viewer)} data-testid="viewer" />}
+              <Timeline duration={duration} t={t} onTime={onTime} />
+            </div>
+            <TableII result={result} metrics={metrics} tunedFor={Object.keys(tuned) as Algorithm[]} />
+          </section>
+          <section className="figs">
+            <Plot fig={dofErrors(metrics)} testId="fig-dof-errors" />
+            <Plot fig={poseErrors(metrics)} testId="fig-pose-errors" />
+            <Plot fig={repeatability(metrics, "flat")} testId="fig-repeat-flat" />
+            <Plot fig={repeatability(metrics, "clenched")} testId="fig-repeat-clenched" />
+            <Plot fig={pointingRmse(metrics)} testId="fig-pointing" />
+          </section>
+        </>
+      )}
+    </main>
+  );
+}
+
+function TableII({ result, metrics, tunedFor }: { result: RunResult; metrics: Record<Algorithm, Metrics>; tunedFor: Algorithm[] }) {
+  const algos = ALGORITHMS.filter((a) => result.algorithms[a]);
+  return (
+    <table className="table-ii" data-testid="table-ii">
+      <caption>Table II, this session {tunedFor.length > 0 && <small>(* from the tuned recording)</small>}</caption>
+      <thead><tr><th>Characteristic</th>{algos.map((a) => <th key={a} style={{ color: COLORS[a] }}>{LABELS[a]}</th>)}</tr></thead>
+      <tbody>
+        {TABLE_II.map((row) => (
+          <tr key={row.field}>
+            <td>{row.label}</td>
+            {algos.map((a) => {
+              const run = result.algorithms[a].table_ii[row.field];
+              const now = (metrics[a] as Record<string, unknown>)[row.field] as number | null | undefined;
+              const changed = now !== undefined && now !== null && run !== null && run !== undefined && Math.abs(now - run) > 1e-12;
+              return <td key={a} className="num">{fmt(now ?? run, row.digits)}{changed ? "*" : ""}</td>;
+            })}
+          </tr>
+        ))}
+      </tbody>
+    </table>
+  );
+}

@@ -1,0 +1,107 @@
+import { useCallback, useEffect, useState } from "react";
+import { api, download, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
+import { Progress } from "../components/Progress";
+import { LABELS } from "../lib/algorithms";
+
+type Stats = Schemas["StudyStatistics"];
+
+export function StudyPage() {
+  const [sessions, setSessions] = useState<SessionInfo[]>([]);
+  const [studies, setStudies] = useState<StudyInfo[]>([]);
+  const [chosen, setChosen] = useState<Set<string>>(new Set());
+  const [name, setName] = useState("my study");
+  const [error, setError] = useState<string | null>(null);
+  const [open, setOpen] = useState<StudyInfo | null>(null);
+  const [stats, setStats] = useState<Stats | null>(null);
+
+  const load = useCallback(async () => {
+    const [s, st] = await Promise.all([api.GET("/api/sessions"), api.GET("/api/studies")]);
+    if (s.data) setSessions(s.data);
+    if (st.data) setStudies(st.data);
+  }, []);
+  useEffect(() => void load(), [load]);
+
+  const show = useCallback(async (st: StudyInfo) => {
+    setOpen(st);
+    setStats(null);
+    let cur = st;
+    while (cur.status === "queued" || cur.status === "running") {
+      await new Promise((r) => setTimeout(r, 500));
+      const { data } = await api.GET("/api/studies/{study_id}", { params: { path: { study_id: st.id } } });
+      if (!data) return;
+      cur = data;
+      setOpen(cur);
+    }
+    await load();
+    if (cur.status !== "done") return setError(`study ${cur.name} ${cur.status}: ${cur.error ?? ""}`);
+    const { data, error } = await api.GET("/api/studies/{study_id}/statistics", { params: { path: { study_id: st.id } } });
+    if (error) return setError(errorText(error));
+    setStats(data);
+  }, [load]);
+
+  const create = async () => {
+    setError(null);
+    const { data, error } = await api.POST("/api/studies", { body: { name, session_ids: [...chosen] } });
+    if (error) return setError(errorText(error));
+    await load();
+    await show(data);
+  };
+
+  const toggle = (id: string) => setChosen((c) => {
+    const n = new Set(c);
+    if (n.has(id)) n.delete(id);
+    else n.add(id);
+    return n;
+  });
+
+  return (
+    <main>
+      <h1>Study</h1>
+      <p>Choose at least three sessions of different subjects; the study evaluates each, then computes the
+        statistics of Table II (RM-ANOVA with Greenhouse–Geisser, Friedman, Bonferroni, Bayes factors).</p>
+      <fieldset>
+        <legend>Sessions</legend>
+        {sessions.map((s) => (
+          <label key={s.id} className="check">
+            <input type="checkbox" checked={chosen.has(s.id)} onChange={() => toggle(s.id)} /> {s.subject} <small className="muted">{s.id}</small>
+          </label>
+        ))}
+        <label>Name <input value={name} onChange={(e) => setName(e.target.value)} /></label>
+        <button type="button" onClick={create} disabled={chosen.size < 3}>Create study ({chosen.size} chosen)</button>
+      </fieldset>
+      {error && <p className="error" role="alert">{error}</p>}
+      <h2>Studies</h2>
+      <table className="list">
+        <thead><tr><th>Name</th><th>Status</th><th>Sessions</th><th /></tr></thead>
+        <tbody>
+          {studies.map((st) => (
+            <tr key={st.id}>
+              <td><button type="button" className="link" onClick={() => show(st)}>{st.name}</button></td>
+              <td>{st.status}</td>
+              <td>{st.params.session_ids.length}</td>
+              <td>
+                {st.status === "done" && (["html", "pdf", "csv"] as const).map((f) => (
+                  <button key={f} type="button" onClick={() => download(`/api/studies/${st.id}/report?format=${f}`, `handbench-${st.name}.${f === "csv" ? "zip" : f}`).catch((e) => setError(String(e.message ?? e)))}>
+                    {f.toUpperCase()}
+                  </button>
+                ))}
+              </td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+      {open && open.status !== "done" && <Progress label={`study ${open.name}: ${open.status}`} fraction={open.progress} testId="study-progress" />}
+      {stats && (
+        <table className="table-ii" data-testid="study-table">
+          <caption>Table II — {stats.subjects.length} subjects ({stats.subjects.join(", ")})</caption>
+          <thead><tr><th>Characteristic</th>{stats.algorithms.map((a) => <th key={a}>{LABELS[a]}</th>)}<th>Test</th></tr></thead>
+          <tbody>
+            {stats.table_ii.map((r) => (
+              <tr key={r.field}><td>{r.label}</td>{r.cells.map((c, i) => <td key={i} className="num">{c}</td>)}<td className="test">{r.test}<br /><small>{r.posthoc}</small></td></tr>
+            ))}
+          </tbody>
+        </table>
+      )}
+    </main>
+  );
+}
