@@ -1,0 +1,152 @@
+"""The dashboard end to end in Debian's Chromium: the service (its own process) serving the built
+frontend on sample data; upload the sample session through the page, wait for processing, move
+the β slider and see the Madgwick trace and its error change within one second, see the 3D
+viewer connected, export the HTML report.  Screenshots of each page go to test-artifacts/."""
+
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from handbench.api.app import FRONTEND_DIST, SAMPLE_SESSION
+
+from conftest import ROOT
+from test_api import zip_of
+from test_api_crash import free_port
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARTIFACTS = ROOT / "test-artifacts"
+WEBGL_ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+              "--no-first-run", "--disable-background-networking", "--disable-component-update"]
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    assert (FRONTEND_DIST / "index.html").is_file(), "the dashboard is not built: run scripts/setup"
+    data = tmp_path_factory.mktemp("data")
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "handbench.cli", "serve", "--port", str(port), "--data-dir",
+                             str(data)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    base = f"http://127.0.0.1:{port}"
+    t0 = time.time()
+    while True:
+        try:
+            if httpx.get(f"{base}/api/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            assert time.time() - t0 < 60 and proc.poll() is None, "the service did not start"
+            time.sleep(0.2)
+    yield base
+    proc.terminate()
+    out, _ = proc.communicate(timeout=20)
+    assert "the dashboard is at" in out  # what the README's run command prints
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS)
+        yield b
+        b.close()
+
+
+def madgwick_trace(page):
+    """The Madgwick plot's IMU series (plotly keeps the data on its div)."""
+    return page.evaluate("""() => {
+        const el = document.querySelector('[data-testid=trace-madgwick]');
+        const tr = (el.data || []).find(t => t.name === 'Madgwick');
+        return tr ? tr.y.slice(0, 400) : null; }""")
+
+
+def test_upload_tune_view_export(service, browser, tmp_path):
+    page = browser.new_page(viewport={"width": 1280, "height": 720}, accept_downloads=True)
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(service + "/")
+    page.get_by_role("heading", name="Sessions").wait_for()
+    assert page.locator("[data-testid=sessions] tbody tr").count() == 1  # the bundled sample
+
+    # a rejected file: a clear message, nothing uploaded
+    bad = tmp_path / "notes.txt"
+    bad.write_text("not a session")
+    page.locator("[data-testid=zip-input]").set_input_files(str(bad))
+    page.get_by_test_id("upload-error").wait_for()
+    assert "is not a .zip file or a session folder" in page.get_by_test_id("upload-error").inner_text()
+    broken = tmp_path / "broken.zip"
+    broken.write_bytes(b"PK\x03\x04 this is no zip")
+    page.locator("[data-testid=zip-input]").set_input_files(str(broken))
+    page.wait_for_function("document.querySelector('[data-testid=upload-error]')?.innerText.includes('broken.zip')")
+    assert "is not a .zip file" in page.get_by_test_id("upload-error").inner_text()
+
+    # the sample session through the page: upload, then processing with its steps shown
+    z = tmp_path / "S01.zip"
+    z.write_bytes(zip_of(SAMPLE_SESSION))
+    page.locator("[data-testid=zip-input]").set_input_files(str(z))
+    page.get_by_test_id("run-progress").wait_for(timeout=30000)
+    page.get_by_test_id("upload-done").wait_for(timeout=180000)
+    assert page.locator("[data-testid=sessions] tbody tr").count() == 2
+    page.screenshot(path=str(ARTIFACTS / "sessions.png"), full_page=True)
+
+    # the dashboard of the new session
+    page.get_by_role("link", name="Open its dashboard").click()
+    page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
+                           " return e && e.data && e.data.length >= 2; }", timeout=60000)
+    page.get_by_test_id("rec-error-madgwick").wait_for()
+    before, err_before = madgwick_trace(page), page.get_by_test_id("rec-error-madgwick").inner_text()
+    ekf_before = page.get_by_test_id("rec-error-ekf").inner_text()
+    # the 3D view connected through the service's proxy
+    frame = page.frame_locator("[data-testid=viewer]")
+    frame.get_by_text("Connected").wait_for(timeout=60000)
+    page.screenshot(path=str(ARTIFACTS / "dashboard.png"), full_page=True)
+
+    # move the β slider (keyboard, as a user would): trace and error follow within one second
+    slider = page.get_by_test_id("slider-madgwick-beta")
+    slider.focus()
+    for _ in range(60):  # 60 steps of 0.0005 rad/s: β 0.041 → 0.071
+        page.keyboard.press("ArrowRight")
+    assert page.get_by_test_id("value-madgwick-beta").input_value() == "0.071"
+    page.wait_for_function(
+        """([before, err]) => { const el = document.querySelector('[data-testid=trace-madgwick]');
+            const tr = (el.data || []).find(t => t.name === 'Madgwick');
+            const e = document.querySelector('[data-testid=rec-error-madgwick]').innerText;
+            return tr && JSON.stringify(tr.y.slice(0, 400)) !== JSON.stringify(before) && e !== err; }""",
+        arg=[before, err_before], timeout=1000)
+    assert page.get_by_test_id("rec-error-ekf").inner_text() == ekf_before  # only Madgwick re-ran
+    # a typed value out of range is refused with its unit
+    field = page.get_by_test_id("value-madgwick-beta")
+    field.fill("7")
+    field.press("Enter")
+    assert "between 0 and 0.5 rad/s" in page.get_by_test_id("gains-madgwick").inner_text()
+    page.screenshot(path=str(ARTIFACTS / "dashboard-tuned.png"), full_page=True)
+
+    # the shared timeline: seeking moves the 3D view's clock
+    page.get_by_test_id("seek").fill("5")
+    sid = page.url.rsplit("/", 1)[-1]
+    t0 = time.time()
+    while httpx.get(f"{service}/api/sessions/{sid}/viewer").json()["t_s"] != 5.0:
+        assert time.time() - t0 < 5, "the viewer did not follow the timeline"
+        time.sleep(0.1)
+
+    # export the session's HTML report
+    with page.expect_download() as dl:
+        page.get_by_test_id("export-report").click()
+    report = Path(dl.value.path()).read_text(encoding="utf-8")
+    runs = httpx.get(f"{service}/api/sessions/{sid}/runs").json()
+    res = httpx.get(f"{service}/api/runs/{runs[-1]['id']}/result").json()
+    v = res["algorithms"]["madgwick"]["table_ii"]["pointing_rmse_deg"]
+    assert "<table id=\"table-ii\">" in report and f"<td class=num>{v:.2f}</td>" in report
+    assert dl.value.suggested_filename == "handbench-S01.html"
+
+    # the study page
+    page.get_by_role("link", name="Study").click()
+    page.get_by_role("heading", name="Study").wait_for()
+    assert page.get_by_role("button", name="Create study (0 chosen)").is_disabled()
+    page.screenshot(path=str(ARTIFACTS / "study.png"), full_page=True)
+    assert errors == []
