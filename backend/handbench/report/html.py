@@ -19,6 +19,20 @@ th{background:#f0f0f0}td.num{text-align:right;white-space:nowrap}td.test{font-si
 .fig{width:100%;height:420px;margin:1rem 0}code{font-size:.9em}h2{margin-top:2rem}"""
 
 
+def figure_html(figs: dict[str, dict]) -> tuple[str, str]:
+    """The figures' ``<div>``s and the script that draws them (plotly.js inlined by the page)."""
+    divs = "".join(f'<div class="fig" id="fig-{k}"></div>' for k in figs)
+    plots = "".join(f"Plotly.newPlot('fig-{k}', {json.dumps(f['data'])}, {json.dumps(f['layout'])}, "
+                    f"{{responsive: true}});" for k, f in figs.items())
+    return divs, plots
+
+
+def params_html(params: dict[str, dict]) -> str:
+    """The gains per algorithm as list items."""
+    return "".join(f"<li><b>{html.escape(ALGO_LABELS.get(a, a))}</b>: <code>{html.escape(json.dumps(p))}</code></li>"
+                   for a, p in params.items())
+
+
 def render_html(study: dict, replay: str | None = None) -> str:
     """The report page; ``replay`` (a self-contained viser page, see ``report.replay``) is embedded
     as an iframe when given."""
@@ -32,12 +46,8 @@ def render_html(study: dict, replay: str | None = None) -> str:
         + "".join(f"<td class=num>{html.escape(c)}</td>" for c in r["cells"])
         + f"<td class=test>{html.escape(r['test'])}<br><small>{html.escape(r['posthoc'])}</small></td></tr>"
         for r in rows)
-    figs = report_figures(study)
-    divs = "".join(f'<div class="fig" id="fig-{k}"></div>' for k in figs)
-    plots = "".join(f"Plotly.newPlot('fig-{k}', {json.dumps(f['data'])}, {json.dumps(f['layout'])}, "
-                    f"{{responsive: true}});" for k, f in figs.items())
-    params = "".join(f"<li><b>{html.escape(ALGO_LABELS.get(a, a))}</b>: <code>{html.escape(json.dumps(p))}</code></li>"
-                     for a, p in study["provenance"]["params"].items())
+    divs, plots = figure_html(report_figures(study))
+    params = params_html(study["provenance"]["params"])
     sessions = "".join(f"<li><code>{html.escape(s)}</code> — input sha256 <code>{h[:16]}…</code></li>"
                        for s, h in zip(study["provenance"]["sessions"], study["provenance"]["inputs_sha256"]))
     return f"""<!doctype html><html lang=en><head><meta charset=utf-8>

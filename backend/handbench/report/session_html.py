@@ -5,11 +5,10 @@ provenance (plotly.js inlined, so it opens offline)."""
 from __future__ import annotations
 
 import html
-import json
 
 from handbench.pipeline import TABLE_II_FIELDS
 from handbench.report.export import ALGO_LABELS, LABELS
-from handbench.report.html import _CSS
+from handbench.report.html import _CSS, figure_html, params_html
 from handbench.viz.session import session_figures
 
 __all__ = ["render_session_html"]
@@ -30,12 +29,8 @@ def render_session_html(result: dict) -> str:
         f"<tr data-field=\"{f}\"><td>{html.escape(LABELS[f])}</td>"
         + "".join(f"<td class=num>{_cell(f, result['algorithms'][a]['table_ii'][f])}</td>" for a in algos) + "</tr>"
         for f in TABLE_II_FIELDS)
-    figs = session_figures(result)
-    divs = "".join(f'<div class="fig" id="fig-{k}"></div>' for k in figs)
-    plots = "".join(f"Plotly.newPlot('fig-{k}', {json.dumps(f['data'])}, {json.dumps(f['layout'])}, "
-                    f"{{responsive: true}});" for k, f in figs.items())
-    params = "".join(f"<li><b>{html.escape(ALGO_LABELS.get(a, a))}</b>: "
-                     f"<code>{html.escape(json.dumps(result['algorithms'][a]['params']))}</code></li>" for a in algos)
+    divs, plots = figure_html(session_figures(result))
+    params = params_html({a: result["algorithms"][a]["params"] for a in algos})
     prov = result["provenance"]
     sync = "".join(f"<li>{html.escape(r)}: VICON offset {s['offset_s']:.4f} s, drift {s['drift'] * 1e6:.1f} ppm</li>"
                    for r, s in result.get("sync", {}).items())

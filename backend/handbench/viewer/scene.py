@@ -47,7 +47,7 @@ class HandScene:
         self._handles: dict = {}
         self._lock = threading.Lock()
         self.server.scene.set_up_direction("+z")
-        self.server.gui.configure_theme(control_layout="collapsible", control_width="small", show_logo=False,
+        self.server.gui.configure_theme(control_width="small", show_logo=False,
                                         show_share_button=False)
         hl = model.hand_length_m
         self.server.initial_camera.position = (-1.2 * hl, -2.6 * hl, 2.6 * hl)  # oblique, from the wrist side
