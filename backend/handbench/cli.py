@@ -83,7 +83,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     with tqdm(total=args.subjects, desc="simulating subjects", unit="subject", file=sys.stderr,
               disable=None) as bar:
         paths = simulate_study(args.out, args.subjects, args.seed, args.protocol, args.format,
-                               workers=args.workers, progress=lambda _name: bar.update(1))
+                               workers=args.workers, progress=lambda _name: bar.update(1),
+                               gyro_bias_rw_deg=args.gyro_bias_rw)
     for p in paths:
         print(p)
     return 0
@@ -281,6 +282,63 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_grid(items: list[str], filters) -> dict[str, dict[str, list[float]]]:
+    """``FILTER.GAIN=v1,v2,…`` → ``{filter: {gain: [values]}}`` (replacing that filter's grid)."""
+    grids: dict[str, dict[str, list[float]]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        name, dot, gain = key.partition(".")
+        if not sep or not dot or name not in filters:
+            raise ValueError(f"--grid expects FILTER.GAIN=v1,v2,… for one of {', '.join(filters)}, got {item!r}")
+        try:
+            grids.setdefault(name, {})[gain] = [float(v) for v in values.split(",") if v.strip()]
+        except ValueError:
+            raise ValueError(f"--grid {key}: expected numbers separated by commas, got {values!r}") from None
+    return grids
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from handbench.executor import make_executor
+    from handbench.io.session import SessionError
+    from handbench.optimise import optimise_study
+    from handbench.report.tuning_html import write_tuning_html, write_tuning_json
+
+    filters = args.filters or ["ekf", "gncf", "madgwick"]
+    grids = _parse_grid(args.grid or [], filters)
+    executor = make_executor(args.scheduler, args.workers)
+    bars: dict[str, tqdm] = {}
+
+    def progress(stage: str, k: int, n: int) -> None:
+        bar = bars.get(stage)
+        if bar is None:
+            bar = bars[stage] = tqdm(total=n, desc=stage, unit="task", file=sys.stderr, disable=None)
+        bar.n = k
+        bar.refresh()
+        if k >= n:
+            bar.close()
+
+    try:
+        result = optimise_study(args.studies, filters, objective=args.objective, weight=args.weight, grids=grids,
+                                method=args.method, executor=executor, progress=progress)
+    except SessionError as e:
+        return _print_session_error("study", e)
+    finally:
+        executor.close()
+        for b in bars.values():
+            b.close()
+    print(f"gain optimisation — {len(result['subjects'])} subjects, objective {args.objective}, on {result['executor']}")
+    print(f"{'filter':<10}{'paper':>10}{'tuned':>10}{'CV':>10}   tuned gains")
+    for f, r in result["filters"].items():
+        gains = ", ".join(f"{k}={v:.4g}" for k, v in r["in_sample"]["params"].items())
+        print(f"{f:<10}{r['paper']['error_deg']:>10.3f}{r['in_sample']['error_deg']:>10.3f}{r['cv']['error_deg']:>10.3f}   {gains}")
+    print(f"written: {write_tuning_html(result, args.out)}")
+    if args.json:
+        print(f"written: {write_tuning_json(result, args.json)}")
+    return 0
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -326,6 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol", choices=["full", "short"], default="full")
     p.add_argument("--format", choices=["parquet", "csv"], default="parquet", help="glove file format")
     p.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+    p.add_argument("--gyro-bias-rw", type=float, default=0.005, metavar="DEG",
+                   help="gyro-bias random walk in °/s/√s (default 0.005, MPU-9150-like)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("check", help="validate a session (folder or .zip) and summarise it",
@@ -369,6 +429,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FILTER.NAME=VALUE")
     p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("tune", help="optimise each filter's gains for a study, with cross-validation",
+                       description="Grid + local refinement of each filter's gains minimising the chosen error, "
+                                   "leave-one-subject-out cross-validation, and Table II at the tuned gains beside "
+                                   "the paper's.  Runs on local processes, or on a Dask cluster (--scheduler).")
+    p.add_argument("studies", nargs="+", metavar="STUDY_DIR", help="a folder of sessions, or sessions")
+    p.add_argument("--objective", choices=["static_dof", "pointing_rmse", "mix"], default="static_dof")
+    p.add_argument("--weight", type=float, default=0.5, help="mix: weight of the static error (default 0.5)")
+    p.add_argument("--filters", nargs="+", choices=sorted(FILTERS), metavar="FILTER")
+    p.add_argument("--grid", action="append", metavar="FILTER.GAIN=v1,v2,…",
+                   help="replace a filter's grid (give every gain to tune), e.g. madgwick.beta=0.02,0.05")
+    p.add_argument("--method", choices=["anatomical", "paper"], default="anatomical")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local processes; "
+                                                                 "also HANDBENCH_SCHEDULER)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--out", default="tuning.html", help="the HTML report (default tuning.html)")
+    p.add_argument("--json", metavar="FILE", help="also write every number as JSON")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("serve", help="run the service (FastAPI under uvicorn, one worker)",
                        description="Run the HTTP service.  Settings also come from the environment "

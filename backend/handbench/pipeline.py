@@ -384,6 +384,13 @@ class Evaluator:
                 self._angles.pop(old, None)
         return out
 
+    def forget(self, filter_name: str, params, rec_id: str) -> None:
+        """Drop one filter run's orientations and angles (a gain sweep keeps memory flat); the
+        paper's gains stay, as evaluate() and the synchronisation use them."""
+        if params != make_params(filter_name):
+            self._orient.pop((filter_name, params, rec_id), None)
+            self._angles.pop((filter_name, params, rec_id), None)
+
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
         """IMU and optical joint angles (deg) of one recording on a common glove-time grid
         ``t0_s + i / rate_hz``: arrays ``imu_deg`` (T, DoFs) and, with VICON, ``optical_deg``
@@ -475,29 +482,49 @@ def find_sessions(paths) -> list[Path]:
     return out
 
 
+def _evaluate_session(item) -> dict:
+    """One session's evaluation (a worker's task: module level, picklable arguments)."""
+    root, filters, overrides, method, traces = item
+    res = Evaluator(root, method=method).evaluate(filters, overrides, traces=traces)
+    if not traces:
+        res.pop("traces", None)
+    return res
+
+
 def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *,
-              method: str = "anatomical", progress: Callable[[str], None] | None = None) -> dict:
-    """Evaluate every session and compute the study statistics of every Table II metric."""
+              method: str = "anatomical", progress: Callable[[str], None] | None = None,
+              executor=None) -> dict:
+    """Evaluate every session and compute the study statistics of every Table II metric.
+
+    The sessions are evaluated through ``executor`` (:mod:`handbench.executor`; default: local
+    processes, up to two); ``progress`` gets ``"k/n"`` as each one finishes."""
     import numpy as np
 
     from handbench import __version__
+    from handbench.executor import LocalExecutor
     from handbench.stats.study import study_statistics
 
     sessions = find_sessions(paths)
     if len(sessions) < 3:
         raise ValueError(f"a study needs at least 3 subjects for its statistics, found {len(sessions)}")
-    subjects, per_subject = [], []
-    example_trace = None
-    for i, root in enumerate(sessions):
-        ev = Evaluator(root, method=method)
-        res = ev.evaluate(filters, overrides, traces=(i == 0))
-        if i == 0:
-            example_trace = {name: res["traces"][name] for name in filters}
-            res.pop("traces")
-        subjects.append(res["session"])
-        per_subject.append(res)
-        if progress:
-            progress(res["session"])
+    for name in (overrides or {}):
+        if name not in filters:
+            raise ValueError(f"--set names filter {name}, which is not evaluated")
+    for name in filters:
+        make_params(name, (overrides or {}).get(name))  # bad gains fail here, not in a worker
+    items = [(str(root), list(filters), overrides or {}, method, i == 0) for i, root in enumerate(sessions)]
+    own = executor is None
+    executor = executor or LocalExecutor(min(2, len(items)))
+    try:
+        results = executor.map(_evaluate_session, items,
+                               progress=(lambda k: progress(f"{k}/{len(items)}")) if progress else None)
+    finally:
+        if own:
+            executor.close()
+    example_trace = {name: results[0]["traces"][name] for name in filters}
+    results[0].pop("traces")
+    subjects = [r["session"] for r in results]
+    per_subject = results
     if len(set(subjects)) != len(subjects):
         raise ValueError(f"two sessions have the same subject id: {subjects}")
     tables = {f: np.array([[r["algorithms"][a]["table_ii"][f] for a in filters] for r in per_subject])

@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse
 from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
-from handbench.api.routes import filters, runs, sessions, studies, tune, viewer
+from handbench.api.routes import filters, optimisations, runs, sessions, studies, tune, viewer
 from handbench.api.settings import Settings
 from handbench.api.storage import Store
 from handbench.api.viewers import Viewers
@@ -39,10 +39,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "3D viewer.")
     app.state.settings = settings
     app.state.store = Store(settings.data_dir)
-    app.state.jobs = Jobs(app.state.store)
+    app.state.jobs = Jobs(app.state.store, settings.scheduler)
     app.state.viewers = Viewers(app.state.jobs)
     install_error_handlers(app)
-    for r in (sessions.router, runs.router, tune.router, studies.router, viewer.router, filters.router):
+    for r in (sessions.router, runs.router, tune.router, studies.router, optimisations.router, viewer.router,
+              filters.router):
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"])

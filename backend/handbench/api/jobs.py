@@ -17,8 +17,9 @@ class Cancelled(Exception):
 
 
 class Jobs:
-    def __init__(self, store):
+    def __init__(self, store, scheduler: str | None = None):
         self.store = store
+        self.scheduler = scheduler  # a Dask scheduler for batch work (studies, gain sweeps), or local processes
         self._cancel: dict[str, threading.Event] = {}
         self._evaluators: dict[str, Evaluator] = {}
         self._locks: dict[str, threading.Lock] = {}
@@ -68,8 +69,14 @@ class Jobs:
 
         try:
             self.store.update_study(stid, status="running")
-            study = run_study([self.store.session_dir(s) for s in sessions], params["filters"],
-                              params["overrides"], method=params["method"], progress=progress)
+            from handbench.executor import make_executor
+
+            executor = make_executor(self.scheduler, 2)
+            try:
+                study = run_study([self.store.session_dir(s) for s in sessions], params["filters"],
+                                  params["overrides"], method=params["method"], progress=progress, executor=executor)
+            finally:
+                executor.close()
             study["provenance"]["sessions"] = list(sessions)  # ids, not the store's paths
             self.store.save_result(f"study-{stid}", study)
             self.store.update_study(stid, status="done", progress=1.0, finished=time.time())
@@ -78,6 +85,50 @@ class Jobs:
         except Exception as e:  # keep the server alive; the study says what went wrong
             traceback.print_exc()
             self.store.update_study(stid, status="failed", error=f"{type(e).__name__}: {e}", finished=time.time())
+
+    def start_optimisation(self, oid: str, stid: str, params: dict) -> None:
+        threading.Thread(target=self._optimise_work, args=(oid, stid, params), daemon=True,
+                         name=f"optimisation-{oid}").start()
+
+    def _optimise_work(self, oid: str, stid: str, params: dict) -> None:
+        from handbench.executor import make_executor
+        from handbench.optimise import optimise_study
+
+        study = self.store.study(stid)
+        filters = params["filters"]
+        stages = [f"{f}: grid" for f in filters] + [f"{f}: refinement" for f in filters]
+
+        def progress(stage: str, k: int, n: int) -> None:
+            # grid and refinement of each filter, then the comparison: equal shares
+            order = [f for f in filters for _ in (0, 1)]
+            i = next((j for j, s in enumerate(stages) if s == stage), None)
+            share = 1.0 / (len(order) + 1)
+            if i is None:  # the comparison
+                done = len(order) * share + share * k / max(n, 1)
+            else:
+                f, part = stage.split(": ")
+                j = 2 * filters.index(f) + (part == "refinement")
+                done = j * share + share * k / max(n, 1)
+            self.store.update_optimisation(oid, progress=min(done, 0.99), step=stage)
+
+        executor = None
+        try:
+            self.store.update_optimisation(oid, status="running", step="starting")
+            executor = make_executor(self.scheduler, 2)
+            res = optimise_study([self.store.session_dir(s) for s in study["params"]["session_ids"]], filters,
+                                 objective=params["objective"], weight=params["weight"],
+                                 method=study["params"]["method"], executor=executor, progress=progress)
+            self.store.save_result(f"optimisation-{oid}", res)
+            self.store.update_optimisation(oid, status="done", progress=1.0, step="done", finished=time.time())
+        except ValueError as e:
+            self.store.update_optimisation(oid, status="failed", step="failed", error=str(e), finished=time.time())
+        except Exception as e:  # keep the server alive; the optimisation says what went wrong
+            traceback.print_exc()
+            self.store.update_optimisation(oid, status="failed", step="failed", error=f"{type(e).__name__}: {e}",
+                                           finished=time.time())
+        finally:
+            if executor is not None:
+                executor.close()
 
     def _work(self, rid: str, sid: str, params: dict) -> None:
         filters = params["filters"]

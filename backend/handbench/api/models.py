@@ -227,3 +227,42 @@ class StudyStatistics(BaseModel):
     tables: dict[str, list[list[float | None]]] = Field(description="per metric: subjects × algorithms")
     statistics: dict
     provenance: dict
+
+
+class OptimisationRequest(BaseModel):
+    objective: Literal["static_dof", "pointing_rmse", "mix"] = "static_dof"
+    weight: float = Field(0.5, ge=0, le=1, description="mix: the weight of the static error")
+    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=1)
+
+
+class OptimisationInfo(BaseModel):
+    id: str
+    study_id: str
+    status: Literal["queued", "running", "done", "failed"]
+    params: OptimisationRequest
+    progress: float
+    step: str
+    created: float
+    finished: float | None = None
+    error: str | None = None
+
+
+class FilterOptimum(BaseModel):
+    filter: FilterName
+    gains: list[str]
+    paper: dict
+    in_sample: dict
+    cv: dict
+    per_subject_optimum: list[dict]
+    n_points: int
+
+
+class OptimisationResult(BaseModel):
+    objective: str
+    weight: float
+    subjects: list[str]
+    executor: str
+    filters: dict[str, FilterOptimum]
+    table_ii_paper: list[TableRow] = Field(description="empty when only one filter was optimised")
+    table_ii_tuned: list[TableRow]
+    figures: dict[str, dict] = Field(description="plotly figures: the error surface (or curve) per filter")

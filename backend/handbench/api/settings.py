@@ -13,7 +13,8 @@ class Settings(BaseSettings):
     (the frontend's origin; none by default), ``HANDBENCH_MAX_UPLOAD_MB``,
     ``HANDBENCH_IMPORT_SAMPLE`` (import the bundled sample session on first start),
     ``HANDBENCH_FRONTEND_DIR`` (the built dashboard to serve at ``/``; default ``frontend/dist``
-    of this checkout, served when it exists)."""
+    of this checkout, served when it exists), ``HANDBENCH_SCHEDULER`` (a Dask scheduler,
+    ``tcp://host:8786``, for studies and gain sweeps; default local processes)."""
 
     model_config = SettingsConfigDict(env_prefix="HANDBENCH_")
 
@@ -25,3 +26,4 @@ class Settings(BaseSettings):
     max_upload_mb: int = 500
     import_sample: bool = True
     frontend_dir: Path | None = None
+    scheduler: str | None = None

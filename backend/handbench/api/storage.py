@@ -21,6 +21,9 @@ CREATE TABLE IF NOT EXISTS sessions (
 CREATE TABLE IF NOT EXISTS studies (
   id TEXT PRIMARY KEY, name TEXT NOT NULL, params TEXT NOT NULL, status TEXT NOT NULL,
   progress REAL NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
+CREATE TABLE IF NOT EXISTS optimisations (
+  id TEXT PRIMARY KEY, study_id TEXT NOT NULL, status TEXT NOT NULL, params TEXT NOT NULL,
+  progress REAL NOT NULL, step TEXT NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
 CREATE TABLE IF NOT EXISTS runs (
   id TEXT PRIMARY KEY, session_id TEXT NOT NULL, status TEXT NOT NULL, params TEXT NOT NULL,
   progress REAL NOT NULL, step TEXT NOT NULL, created REAL NOT NULL, finished REAL, error TEXT);
@@ -39,7 +42,7 @@ class Store:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(_SCHEMA)
         # a run that was running when the server stopped did not finish: mark it failed
-        for table in ("runs", "studies"):
+        for table in ("runs", "studies", "optimisations"):
             self._db.execute(f"UPDATE {table} SET status='failed', error='interrupted: the server stopped during the run', "
                              "finished=? WHERE status IN ('queued','running')", (time.time(),))
         shutil.rmtree(self.root / "tmp", ignore_errors=True)
@@ -134,7 +137,28 @@ class Store:
     def studies(self) -> list[dict]:
         return [self.study(r["id"]) for r in self._q("SELECT id FROM studies ORDER BY created")]
 
+    # ---- gain optimisations of a study --------------------------------------------------------
+    def add_optimisation(self, stid: str, params: dict) -> str:
+        oid = uuid.uuid4().hex[:12]
+        self._q("INSERT INTO optimisations VALUES (?,?,?,?,?,?,?,?,?)",
+                (oid, stid, "queued", json.dumps(params), 0.0, "queued", time.time(), None, None))
+        return oid
+
+    def update_optimisation(self, oid: str, **fields) -> None:
+        self._update("optimisations", oid, fields)
+
+    def optimisation(self, oid: str) -> dict | None:
+        return self._get("optimisations", oid)
+
+    def optimisations(self, stid: str) -> list[dict]:
+        return [self.optimisation(r["id"])
+                for r in self._q("SELECT id FROM optimisations WHERE study_id=? ORDER BY created", (stid,))]
+
     def delete_study(self, stid: str) -> None:
+        for o in self.optimisations(stid):
+            self._q("DELETE FROM optimisations WHERE id=?", (o["id"],))
+            for p in (self.root / "results").glob(f"optimisation-{o['id']}*"):
+                p.unlink()
         self._q("DELETE FROM studies WHERE id=?", (stid,))
         for p in (self.root / "results").glob(f"study-{stid}*"):
             p.unlink()

@@ -7,6 +7,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -134,7 +135,8 @@ def to_dict(cal: SessionCalibration) -> dict:
 
 def save_calibration(cal: SessionCalibration, session_root: str | Path) -> Path:
     path = Path(session_root) / FILE
-    tmp = path.with_name(FILE + ".tmp")
+    # a name of this writer's own: processes calibrating one session at once each replace it whole
+    tmp = path.with_name(f"{FILE}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
     tmp.write_text(json.dumps(to_dict(cal)) + "\n", encoding="utf-8")
     os.replace(tmp, path)
     return path

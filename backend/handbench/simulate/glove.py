@@ -60,9 +60,10 @@ class SensorErrors:
         return {prefix + k: np.asarray(v) for k, v in self.__dict__.items()}
 
 
-def draw_sensor_errors(n: int, rng: np.random.Generator) -> SensorErrors:
+def draw_sensor_errors(n: int, rng: np.random.Generator, *, gyro_bias_rw_deg: float = 0.005) -> SensorErrors:
     """Errors of ``n`` MPU-9150s as a batch would show them (datasheet tolerances, narrowed to
-    what a factory-trimmed part typically shows)."""
+    what a factory-trimmed part typically shows).  ``gyro_bias_rw_deg`` is the gyro-bias random
+    walk in °/s/√s: the bias that drifts after the calibration removed the turn-on bias."""
     def small(angle_deg, shape):
         return np.radians(rng.normal(0.0, angle_deg, size=shape))
 
@@ -75,7 +76,7 @@ def draw_sensor_errors(n: int, rng: np.random.Generator) -> SensorErrors:
     return SensorErrors(
         gyr_T=gyr_T, gyr_K=1.0 + rng.normal(0.0, 0.01, size=(n, 3)),
         gyr_bias0_rad_s=np.radians(rng.normal(0.0, 1.5, size=(n, 3))),
-        gyr_bias_rw_rad_s_sqrt_s=math.radians(0.005),
+        gyr_bias_rw_rad_s_sqrt_s=math.radians(gyro_bias_rw_deg),
         acc_T=acc_T, acc_K=1.0 + rng.normal(0.0, 0.01, size=(n, 3)),
         acc_bias_m_s2=rng.normal(0.0, 0.2, size=(n, 3)),
         mag_A=np.eye(3) + soft, mag_h_uT=rng.normal(0.0, 15.0, size=(n, 3)),

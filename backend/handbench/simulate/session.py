@@ -62,7 +62,8 @@ class SimulatedRecording:
     vicon_t_s: np.ndarray | None = None
 
 
-def draw_subject(index: int, seed: int, model: HandModel | None = None) -> tuple[Subject, np.random.Generator]:
+def draw_subject(index: int, seed: int, model: HandModel | None = None, *,
+                 gyro_bias_rw_deg: float = 0.005) -> tuple[Subject, np.random.Generator]:
     rng = np.random.default_rng([seed, index])
     hl = float(np.clip(rng.normal(0.194, 0.011), 0.165, 0.225))  # paper: 19.4 ± 1.1 cm
     model = model or load_hand_model(hl)
@@ -74,7 +75,7 @@ def draw_subject(index: int, seed: int, model: HandModel | None = None) -> tuple
     frame_pos = np.column_stack([grid[:, 0] * 0.03 - 0.075, grid[:, 1] * 0.03 - 0.03, np.zeros(n)])
     subject = Subject(id=f"S{index + 1:02d}", hand_length_m=hl, style_deg=rng.normal(0.0, 3.0, size=20),
                       heading_rad=float(rng.uniform(-np.pi, np.pi)), mount=mount, frame_mount=frame_mount,
-                      frame_position_m=frame_pos, errors=draw_sensor_errors(n, rng), vicon=draw_vicon_setup(rng))
+                      frame_position_m=frame_pos, errors=draw_sensor_errors(n, rng, gyro_bias_rw_deg=gyro_bias_rw_deg), vicon=draw_vicon_setup(rng))
     return subject, rng
 
 
@@ -101,10 +102,10 @@ def _hammer_field(model: HandModel, motion: RecordingMotion, p_ws: np.ndarray) -
     return out
 
 
-def simulate_subject_recordings(index: int, seed: int, protocol: str = "full"
+def simulate_subject_recordings(index: int, seed: int, protocol: str = "full", *, gyro_bias_rw_deg: float = 0.005
                                 ) -> tuple[Subject, HandModel, list[SimulatedRecording]]:
     """Everything about one simulated subject, in memory."""
-    subject, rng = draw_subject(index, seed)
+    subject, rng = draw_subject(index, seed, gyro_bias_rw_deg=gyro_bias_rw_deg)
     model = load_hand_model(subject.hand_length_m)
     motions = build_protocol(model, rng=rng, protocol=protocol, rate_hz=GYR_RATE_HZ,
                              style_deg=subject.style_deg, heading_rad=subject.heading_rad)
@@ -134,9 +135,10 @@ def simulate_subject_recordings(index: int, seed: int, protocol: str = "full"
 
 
 def write_subject(out_dir: str | Path, index: int, seed: int, protocol: str = "full",
-                  fmt: str = "parquet") -> Path:
-    """Simulate subject ``index`` and write ``out_dir/<id>/`` (session) with ``truth/`` inside."""
-    subject, model, recs = simulate_subject_recordings(index, seed, protocol)
+                  fmt: str = "parquet", gyro_bias_rw_deg: float = 0.005) -> Path:
+    """Simulate subject ``index`` and write ``out_dir/<id>/`` (session) with ``truth/`` inside.
+    ``gyro_bias_rw_deg``: the gyro-bias random walk (°/s/√s; MPU-9150-like by default)."""
+    subject, model, recs = simulate_subject_recordings(index, seed, protocol, gyro_bias_rw_deg=gyro_bias_rw_deg)
     root = Path(out_dir) / subject.id
     for sub in ("glove", "vicon", "truth"):
         (root / sub).mkdir(parents=True, exist_ok=True)
@@ -196,7 +198,7 @@ def _write_one(args):
 
 def simulate_study(out_dir: str | Path, n_subjects: int, seed: int, protocol: str = "full",
                    fmt: str = "parquet", workers: int | None = None,
-                   progress: Callable[[str], None] | None = None) -> list[Path]:
+                   progress: Callable[[str], None] | None = None, *, gyro_bias_rw_deg: float = 0.005) -> list[Path]:
     """Write ``n_subjects`` sessions, in parallel processes; identical output for any ``workers``."""
     if not 1 <= n_subjects <= 200:
         raise ValueError(f"--subjects must be from 1 to 200, got {n_subjects}")
@@ -205,7 +207,9 @@ def simulate_study(out_dir: str | Path, n_subjects: int, seed: int, protocol: st
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"--format must be parquet or csv, got {fmt!r}")
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    jobs = [(str(out_dir), i, seed, protocol, fmt) for i in range(n_subjects)]
+    if not 0.0 <= gyro_bias_rw_deg <= 1.0:
+        raise ValueError(f"the gyro-bias random walk must be 0 to 1 °/s/√s, got {gyro_bias_rw_deg}")
+    jobs = [(str(out_dir), i, seed, protocol, fmt, gyro_bias_rw_deg) for i in range(n_subjects)]
     workers = workers or min(n_subjects, max(1, math.floor((__import__("os").cpu_count() or 1))))
     paths = []
     if workers == 1:

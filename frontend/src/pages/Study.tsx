@@ -2,6 +2,7 @@ import { useCallback, useEffect, useState } from "react";
 import { api, download, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
 import { Progress } from "../components/Progress";
 import { LABELS } from "../lib/algorithms";
+import { Optimise } from "./Optimise";
 
 type Stats = Schemas["StudyStatistics"];
 
@@ -102,6 +103,7 @@ export function StudyPage() {
           </tbody>
         </table>
       )}
+      {stats && open?.status === "done" && <Optimise study={open} />}
     </main>
   );
 }

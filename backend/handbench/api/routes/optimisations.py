@@ -1,0 +1,86 @@
+"""Gain optimisation of a study: start (in the background, with progress), list, state, result
+(the table per filter, Table II at the paper's and the tuned gains, the error-surface figures),
+report (HTML)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse
+
+from handbench.api.errors import ApiError, error_responses
+from handbench.api.models import OptimisationInfo, OptimisationRequest, OptimisationResult
+
+router = APIRouter(tags=["optimisations"])
+ERRORS = error_responses(404, 409, 422)
+
+
+def _study_done(request: Request, study_id: str) -> dict:
+    st = request.app.state.store.study(study_id)
+    if st is None:
+        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
+    if st["status"] != "done":
+        raise ApiError(409, "not_ready", f"study {study_id} is {st['status']}", "study_id")
+    return st
+
+
+def _opt_or_404(request: Request, oid: str) -> dict:
+    o = request.app.state.store.optimisation(oid)
+    if o is None:
+        raise ApiError(404, "not_found", f"no optimisation {oid!r}", "optimisation_id")
+    return o
+
+
+def _result(request: Request, oid: str) -> dict:
+    o = _opt_or_404(request, oid)
+    if o["status"] != "done":
+        raise ApiError(409, "not_ready", f"optimisation {oid} is {o['status']}", "optimisation_id")
+    return request.app.state.store.result(f"optimisation-{oid}")
+
+
+@router.post("/api/studies/{study_id}/optimisations", response_model=OptimisationInfo, status_code=202,
+             responses=ERRORS)
+def start_optimisation(request: Request, study_id: str, body: OptimisationRequest) -> OptimisationInfo:
+    """Optimise each filter's gains for the study's sessions (grid, refinement, leave-one-subject-out
+    cross-validation), then Table II at the tuned gains beside the paper's."""
+    _study_done(request, study_id)
+    store = request.app.state.store
+    oid = store.add_optimisation(study_id, body.model_dump())
+    request.app.state.jobs.start_optimisation(oid, study_id, body.model_dump())
+    return OptimisationInfo(**store.optimisation(oid))
+
+
+@router.get("/api/studies/{study_id}/optimisations", response_model=list[OptimisationInfo], responses=ERRORS)
+def list_optimisations(request: Request, study_id: str) -> list[OptimisationInfo]:
+    if request.app.state.store.study(study_id) is None:
+        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
+    return [OptimisationInfo(**o) for o in request.app.state.store.optimisations(study_id)]
+
+
+@router.get("/api/optimisations/{optimisation_id}", response_model=OptimisationInfo, responses=ERRORS)
+def get_optimisation(request: Request, optimisation_id: str) -> OptimisationInfo:
+    return OptimisationInfo(**_opt_or_404(request, optimisation_id))
+
+
+@router.get("/api/optimisations/{optimisation_id}/result", response_model=OptimisationResult, responses=ERRORS)
+def optimisation_result(request: Request, optimisation_id: str) -> OptimisationResult:
+    from handbench.report.export import table_ii_rows
+    from handbench.viz.tuning import tuning_figures
+
+    res = _result(request, optimisation_id)
+    filters = {f: {"filter": f, "gains": r["gains"], "paper": r["paper"], "in_sample": r["in_sample"], "cv": r["cv"],
+                   "per_subject_optimum": r["per_subject_optimum"], "n_points": len(r["points"])}
+               for f, r in res["filters"].items()}
+    return OptimisationResult(objective=res["objective"], weight=res["weight"], subjects=res["subjects"],
+                              executor=res["executor"], filters=filters,
+                              table_ii_paper=table_ii_rows(res["paper"]) if "paper" in res else [],
+                              table_ii_tuned=table_ii_rows(res["tuned"]) if "tuned" in res else [],
+                              figures=tuning_figures(res))
+
+
+@router.get("/api/optimisations/{optimisation_id}/report", responses={**ERRORS, 200: {"content": {"text/html": {}}}})
+def optimisation_report(request: Request, optimisation_id: str):
+    from handbench.report.tuning_html import render_tuning_html
+
+    res = _result(request, optimisation_id)
+    return HTMLResponse(render_tuning_html(res), headers={
+        "Content-Disposition": f'attachment; filename="handbench-tuning-{optimisation_id}.html"'})

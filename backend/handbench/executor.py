@@ -1,0 +1,110 @@
+"""The one seam every batch computation goes through (evaluating many sessions, gain sweeps).
+
+``make_executor()`` gives local worker processes (the default; ``workers`` of them, spawned so a
+threaded service can use it safely); ``make_executor("tcp://host:8786")`` a Dask distributed
+cluster's client (``pip install -e backend[cluster]``).  Both run a module-level function over a
+list of picklable items and return the results in the items' order, calling ``progress`` once per
+finished item — so the two give identical numbers for the same work.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Callable, Iterable, Protocol, Sequence, TypeVar
+
+__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class Executor(Protocol):
+    name: str
+
+    def map(self, fn: Callable[[T], R], items: Sequence[T], *,
+            progress: Callable[[int], None] | None = None) -> list[R]: ...
+
+    def close(self) -> None: ...
+
+
+class LocalExecutor:
+    """Worker processes on this machine (``workers=1``: in this process, no pool)."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, workers or (os.cpu_count() or 1))
+        self.name = f"local ({self.workers} process{'es' if self.workers > 1 else ''})"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def map(self, fn, items, *, progress=None):
+        items = list(items)
+        if self.workers == 1 or len(items) <= 1:
+            out = []
+            for i, it in enumerate(items):
+                out.append(fn(it))
+                if progress:
+                    progress(i + 1)
+            return out
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+                                             mp_context=multiprocessing.get_context("spawn"))
+        futures = {self._pool.submit(fn, it): i for i, it in enumerate(items)}
+        return _gather(futures, as_completed(futures), len(items), progress)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+class DaskExecutor:
+    """A Dask distributed cluster, by its scheduler's address (or a ``distributed.Client``)."""
+
+    def __init__(self, scheduler):
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover - depends on the install
+            raise ValueError("a scheduler address needs Dask distributed: pip install -e 'backend[cluster]'") from None
+        if isinstance(scheduler, Client):
+            self.client, self._own = scheduler, False
+        else:
+            if not isinstance(scheduler, str) or not scheduler.strip():
+                raise ValueError(f"the scheduler address must be like tcp://host:8786, got {scheduler!r}")
+            try:
+                self.client, self._own = Client(scheduler, timeout="5s"), True
+            except (OSError, TimeoutError) as e:
+                raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+        self.name = f"dask ({self.client.scheduler.address})"
+
+    def map(self, fn, items, *, progress=None):
+        from distributed import as_completed as dask_completed
+
+        items = list(items)
+        futs = self.client.map(fn, items, pure=False)
+        index = {f.key: i for i, f in enumerate(futs)}
+        out: list = [None] * len(items)
+        for n, f in enumerate(dask_completed(futs), start=1):
+            out[index[f.key]] = f.result()
+            if progress:
+                progress(n)
+        return out
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+
+def _gather(futures: dict, done: Iterable, n: int, progress) -> list:
+    out: list = [None] * n
+    for k, f in enumerate(done, start=1):
+        out[futures[f]] = f.result()
+        if progress:
+            progress(k)
+    return out
+
+
+def make_executor(scheduler: str | None = None, workers: int | None = None) -> Executor:
+    """Local processes, or the Dask cluster at ``scheduler`` (``HANDBENCH_SCHEDULER`` when unset)."""
+    scheduler = scheduler or os.environ.get("HANDBENCH_SCHEDULER") or None
+    return DaskExecutor(scheduler) if scheduler else LocalExecutor(workers)

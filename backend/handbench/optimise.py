@@ -1,0 +1,222 @@
+"""Gain optimisation: which gains of each filter minimise a chosen error for a study, and how
+good they are on a subject they were not chosen on.
+
+Kieliba et al. compare the filters at one set of gains each and warn that the comparison
+"depends on the choice of the tuning parameters".  Here, per filter:
+
+1. a grid over its gains (defaults: :data:`GRIDS`, with the paper's gains added), evaluated on
+   every subject — the objective is the static DoF error (paper eq. 7), the circular-pointing
+   RMSE, or ``w · static + (1 − w) · pointing``;
+2. a local refinement: around each grid optimum a fold chooses (and the all-subject one), the
+   3^d points half a grid step away in every gain (log steps for gains spanning decades);
+3. leave-one-subject-out cross-validation over every evaluated point: fold ``s`` picks the point
+   with the least mean error over the other subjects and is scored on subject ``s``.  The CV
+   error (mean over folds) is the honest estimate; the in-sample error (the least mean over all
+   subjects) can only be lower — every fold chooses from the same points.
+
+Every (session, chunk of points) is one task of :mod:`handbench.executor`, so a sweep runs on
+local processes or on a Dask cluster with identical numbers.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import asdict
+from typing import Callable
+
+import numpy as np
+
+from handbench.filters import make_params
+
+__all__ = ["OBJECTIVES", "GRIDS", "LOG_GAINS", "objective_names", "sweep", "optimise_filter", "optimise_study"]
+
+OBJECTIVES = ("static_dof", "pointing_rmse", "mix")
+#: coarse grids (the paper's gains are added to each)
+GRIDS: dict[str, dict[str, list[float]]] = {
+    "madgwick": {"beta": [0.01, 0.02, 0.041, 0.08, 0.16, 0.32], "zeta": [0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2]},
+    "gncf": {"alpha": [0.5, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99]},
+    "ekf": {"gyr_noise": [1e-5, 3e-5, 8.7266e-5, 3e-4, 1e-3], "acc_noise": [1e-3, 3.9227e-3, 1e-2, 3e-2, 1e-1]},
+}
+#: gains refined in log steps (they span decades)
+LOG_GAINS = {"beta", "gyr_noise", "acc_noise", "mag_noise", "bias_rw"}
+
+
+def objective_names(objective: str, weight: float) -> tuple[str, ...]:
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    if objective == "mix" and not 0.0 <= weight <= 1.0:
+        raise ValueError(f"the weight must be from 0 to 1, got {weight}")
+    return {"static_dof": ("static_grasps",), "pointing_rmse": ("circular_pointing",),
+            "mix": ("static_grasps", "circular_pointing")}[objective]
+
+
+def _objective_task(item) -> list[float]:
+    """A worker's task: the objective (deg) of one session at each of ``points``."""
+    from handbench.pipeline import Evaluator
+
+    root, filter_name, points, objective, weight, method = item
+    ev = Evaluator(root, method=method)
+    kinds = objective_names(objective, weight)
+    recs = {k: ev.session.by_kind(k)[0].id for k in kinds}
+    out = []
+    for point in points:
+        params = make_params(filter_name, point)
+        m = {}
+        for kind, rid in recs.items():
+            m.update(ev.recording_metrics(filter_name, params, rid))
+            ev.forget(filter_name, params, rid)  # a sweep makes many gains: keep memory flat
+        s, p = m.get("static_dof_error_deg", math.nan), m.get("pointing_rmse_deg", math.nan)
+        out.append(float(s if objective == "static_dof" else p if objective == "pointing_rmse"
+                         else weight * s + (1.0 - weight) * p))
+    return out
+
+
+def sweep(sessions, filter_name: str, points: list[dict], *, objective: str = "static_dof", weight: float = 0.5,
+          method: str = "anatomical", executor=None, progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """The objective (deg) of every session at every point: ``(sessions, points)``."""
+    from handbench.executor import LocalExecutor
+
+    objective_names(objective, weight)
+    for p in points:
+        make_params(filter_name, p)  # a bad point fails here, not in a worker
+    own = executor is None
+    executor = executor or LocalExecutor(2)
+    workers = getattr(executor, "workers", 2)
+    n_chunks = max(1, min(len(points), math.ceil(2 * workers / max(1, len(sessions)))))
+    chunks = [list(range(len(points)))[i::n_chunks] for i in range(n_chunks)]
+    items = [(str(s), filter_name, [points[j] for j in c], objective, weight, method) for s in sessions for c in chunks]
+    try:
+        res = executor.map(_objective_task, items,
+                           progress=(lambda k: progress(k, len(items))) if progress else None)
+    finally:
+        if own:
+            executor.close()
+    out = np.full((len(sessions), len(points)), np.nan)
+    for k, vals in enumerate(res):
+        si, ci = divmod(k, n_chunks)
+        out[si, chunks[ci]] = vals
+    return out
+
+
+def _grid_points(grid: dict[str, list[float]], paper: dict) -> list[dict]:
+    names = list(grid)
+    vals = [sorted(set(float(v) for v in grid[n]) | {float(paper[n])}) for n in names]
+    return [dict(zip(names, combo)) for combo in itertools.product(*vals)]
+
+
+def _around(center: dict, grid: dict[str, list[float]], paper: dict) -> list[dict]:
+    """The 3^d points half a grid step from ``center`` in every gain (within the grid's range)."""
+    axes = []
+    for name, c in center.items():
+        vals = sorted(set(float(v) for v in grid[name]) | {float(paper[name])})
+        i = vals.index(c)
+        opts = [c]
+        for j in (i - 1, i + 1):
+            if 0 <= j < len(vals):
+                n = vals[j]
+                mid = math.sqrt(c * n) if name in LOG_GAINS and c > 0 and n > 0 else 0.5 * (c + n)
+                opts.append(float(f"{mid:.6g}"))
+        axes.append(sorted(set(opts)))
+    return [dict(zip(center, combo)) for combo in itertools.product(*axes)]
+
+
+def _key(p: dict) -> tuple:
+    return tuple(sorted(p.items()))
+
+
+def optimise_filter(sessions, filter_name: str, *, objective: str = "static_dof", weight: float = 0.5,
+                    grid: dict[str, list[float]] | None = None, refine: bool = True, method: str = "anatomical",
+                    executor=None, progress: Callable[[str, int, int], None] | None = None,
+                    subjects: list[str] | None = None) -> dict:
+    """Grid, refinement and leave-one-subject-out CV for one filter (see the module docstring)."""
+    if len(sessions) < 2:
+        raise ValueError(f"cross-validation needs at least 2 subjects, got {len(sessions)}")
+    grid = grid or GRIDS[filter_name]
+    paper = asdict(make_params(filter_name))
+    unknown = set(grid) - set(paper)
+    if unknown:
+        raise ValueError(f"{filter_name} has no gain(s) {sorted(unknown)}")
+    points = _grid_points(grid, paper)
+    stage = {"n": 0}
+
+    def run(pts, label):
+        stage["n"] += 1
+        return sweep(sessions, filter_name, pts, objective=objective, weight=weight, method=method, executor=executor,
+                     progress=(lambda k, n: progress(f"{filter_name}: {label}", k, n)) if progress else None)
+
+    errors = run(points, "grid")
+    n_coarse = len(points)
+
+    def fold_choices(E):
+        n = E.shape[0]
+        total = np.nansum(E, axis=0)
+        return [int(np.argmin((total - np.nan_to_num(E[s])) / (n - 1))) for s in range(n)], int(np.argmin(total / n))
+
+    if refine:
+        folds, best = fold_choices(errors)
+        centers = {_key(points[i]): points[i] for i in set(folds) | {best}}
+        seen = {_key(p) for p in points}
+        extra = []
+        for c in centers.values():
+            for p in _around(c, grid, paper):
+                if _key(p) not in seen:
+                    seen.add(_key(p))
+                    extra.append(p)
+        if extra:
+            errors = np.concatenate([errors, run(extra, "refinement")], axis=1)
+            points = points + extra
+    folds, best = fold_choices(errors)
+    n = errors.shape[0]
+    names = subjects or [str(s) for s in sessions]
+    paper_i = next(i for i, p in enumerate(points) if all(p[k] == float(paper[k]) for k in grid))
+    cv = [{"held_out": names[s], "params": points[folds[s]], "error_deg": float(errors[s, folds[s]])} for s in range(n)]
+    own = [int(np.nanargmin(errors[s])) for s in range(n)]
+    return {
+        "filter": filter_name, "objective": objective, "weight": weight, "gains": list(grid),
+        "grid": {k: sorted(set(float(v) for v in grid[k]) | {float(paper[k])}) for k in grid},
+        "subjects": names, "points": points, "n_grid_points": n_coarse, "errors_deg": errors.tolist(),
+        "paper": {"params": {k: float(paper[k]) for k in grid},
+                  "error_deg": float(np.mean(errors[:, paper_i]))},
+        "in_sample": {"params": points[best], "error_deg": float(np.mean(errors[:, best]))},
+        "cv": {"folds": cv, "error_deg": float(np.mean([f["error_deg"] for f in cv]))},
+        "per_subject_optimum": [{"subject": names[s], "params": points[own[s]], "error_deg": float(errors[s, own[s]])}
+                                for s in range(n)],
+    }
+
+
+def optimise_study(paths, filters=("ekf", "gncf", "madgwick"), *, objective: str = "static_dof", weight: float = 0.5,
+                   grids: dict[str, dict] | None = None, method: str = "anatomical", executor=None,
+                   progress: Callable[[str, int, int], None] | None = None, compare: bool = True) -> dict:
+    """Optimise every filter, then (``compare``, with two filters or more: the statistics compare
+    algorithms) re-run the study at the tuned gains beside the paper's:
+    ``{"filters": {name: optimise_filter(...)}, "paper": study, "tuned": study}``."""
+    from handbench.executor import LocalExecutor
+    from handbench.pipeline import find_sessions, run_study
+
+    sessions = find_sessions(paths)
+    if len(sessions) < 3:
+        raise ValueError(f"a study needs at least 3 subjects, found {len(sessions)}")
+    objective_names(objective, weight)
+    subjects = [s.name for s in sessions]
+    own = executor is None
+    executor = executor or LocalExecutor(2)
+    try:
+        out = {"objective": objective, "weight": weight, "subjects": subjects, "executor": executor.name,
+               "filters": {}}
+        for f in filters:
+            out["filters"][f] = optimise_filter(sessions, f, objective=objective, weight=weight,
+                                                grid=(grids or {}).get(f), method=method, executor=executor,
+                                                progress=progress, subjects=subjects)
+        if compare and len(filters) >= 2:
+            tuned = {f: r["in_sample"]["params"] for f, r in out["filters"].items()}
+            if progress:
+                progress("comparison at the paper's and the tuned gains", 0, 2)
+            out["paper"] = run_study(sessions, list(filters), method=method, executor=executor)
+            out["tuned"] = run_study(sessions, list(filters), tuned, method=method, executor=executor)
+            if progress:
+                progress("comparison at the paper's and the tuned gains", 2, 2)
+    finally:
+        if own:
+            executor.close()
+    return out

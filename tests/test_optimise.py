@@ -1,0 +1,116 @@
+"""Gain optimisation on simulated studies whose better gains are known, its cross-validation, the
+executor seam on a real Dask LocalCluster (identical numbers to local processes), and the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from handbench.cli import main
+from handbench.executor import DaskExecutor, LocalExecutor, make_executor
+from handbench.optimise import optimise_filter, optimise_study, sweep
+from handbench.pipeline import TABLE_II_FIELDS, find_sessions, run_study
+from handbench.simulate.session import simulate_study
+
+GRID = {"beta": [0.02, 0.041, 0.1], "zeta": [0.0, 0.01, 0.05, 0.2]}
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory):
+    """Three subjects each: the MPU-9150's gyro-bias drift (0.005 °/s/√s), and twenty times it —
+    after the calibration removed the turn-on bias, only the larger drift leaves a bias for ζ."""
+    root = tmp_path_factory.mktemp("studies")
+    simulate_study(root / "low", 3, 11, "short", workers=2, gyro_bias_rw_deg=0.005)
+    simulate_study(root / "high", 3, 11, "short", workers=2, gyro_bias_rw_deg=0.1)
+    return root
+
+
+@pytest.fixture(scope="module")
+def executor():
+    ex = LocalExecutor(2)
+    yield ex
+    ex.close()
+
+
+@pytest.fixture(scope="module")
+def tuned(studies, executor):
+    return {k: optimise_filter(find_sessions([studies / k]), "madgwick", grid=GRID, executor=executor)
+            for k in ("low", "high")}
+
+
+def test_a_larger_gyro_bias_drift_moves_the_optimum_to_a_larger_zeta(tuned):
+    low, high = tuned["low"], tuned["high"]
+    # little drift: the bias term only adds noise, the optimum switches it off
+    assert low["in_sample"]["params"]["zeta"] <= 0.005
+    # large drift: ζ must track it — every fold and the all-subject optimum choose ζ ≥ 0.01
+    assert high["in_sample"]["params"]["zeta"] >= 0.01
+    assert all(f["params"]["zeta"] >= 0.01 for f in high["cv"]["folds"])
+    # and the tuned gains beat ζ = 0 by far there (the paper's ζ = 0.02 helps too)
+    E = np.asarray(high["errors_deg"])
+    zeta0 = [i for i, p in enumerate(high["points"]) if p["zeta"] == 0.0]
+    assert high["in_sample"]["error_deg"] < 0.5 * np.mean(E[:, zeta0], axis=0).min()
+
+
+def test_cross_validated_error_is_at_least_the_in_sample_error(tuned):
+    for r in tuned.values():
+        E = np.asarray(r["errors_deg"])
+        assert E.shape == (3, len(r["points"])) and r["n_grid_points"] == 3 * 5  # the paper's ζ = 0.02 added
+        assert len(r["points"]) > r["n_grid_points"]  # the refinement added points
+        assert r["in_sample"]["error_deg"] == pytest.approx(E.mean(axis=0).min(), abs=1e-12)
+        assert r["cv"]["error_deg"] >= r["in_sample"]["error_deg"]
+        assert r["in_sample"]["error_deg"] <= r["paper"]["error_deg"]
+        for s, f in enumerate(r["cv"]["folds"]):  # each fold chose on the others only
+            others = np.delete(E, s, axis=0).mean(axis=0)
+            assert f["params"] == r["points"][int(np.argmin(others))]
+            assert f["error_deg"] == E[s, int(np.argmin(others))]
+
+
+def test_dask_local_cluster_gives_the_local_numbers(studies, executor):
+    distributed = pytest.importorskip("distributed")
+    sessions = find_sessions([studies / "low"])
+    points = [{"beta": b, "zeta": z} for b in (0.03, 0.06) for z in (0.0, 0.02)]
+    local = sweep(sessions, "madgwick", points, executor=executor)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = DaskExecutor(client)
+        assert len(client.scheduler_info()["workers"]) == 2
+        remote = sweep(sessions, "madgwick", points, executor=dask)
+        study_remote = run_study(sessions, ["gncf", "madgwick"], executor=dask)
+    assert np.array_equal(local, remote) and np.all(np.isfinite(local))
+    study_local = run_study(sessions, ["gncf", "madgwick"], executor=executor)
+    for f in TABLE_II_FIELDS:
+        if f != "cpu_time_s":  # a measured time, not a result
+            assert study_local["tables"][f] == study_remote["tables"][f], f
+
+
+def test_make_executor_and_bad_addresses():
+    assert isinstance(make_executor(None, 1), LocalExecutor)
+    assert LocalExecutor(1).map(abs, [-1, 2, -3]) == [1, 2, 3]
+    pytest.importorskip("distributed")
+    with pytest.raises(ValueError, match="cannot reach the Dask scheduler"):
+        make_executor("tcp://127.0.0.1:1")
+
+
+def test_study_optimisation_reruns_the_comparison_and_the_cli(studies, executor, tmp_path, capsys):
+    r = optimise_study([studies / "high"], ["gncf", "madgwick"], objective="pointing_rmse",
+                       grids={"gncf": {"alpha": [0.7, 0.95]}, "madgwick": {"beta": [0.041], "zeta": [0.0]}},
+                       executor=executor)
+    g = r["filters"]["gncf"]
+    assert r["tuned"]["provenance"]["params"]["gncf"]["alpha"] == g["in_sample"]["params"]["alpha"]
+    assert r["paper"]["provenance"]["params"]["gncf"]["alpha"] == 0.85
+    # the comparison's pointing RMSE at the tuned gains is the optimiser's in-sample error
+    j = r["tuned"]["algorithms"].index("gncf")
+    tuned_rmse = [row[j] for row in r["tuned"]["tables"]["pointing_rmse_deg"]]
+    assert np.mean(tuned_rmse) == pytest.approx(g["in_sample"]["error_deg"], abs=1e-9)
+    out, js = tmp_path / "t.html", tmp_path / "t.json"
+    assert main(["tune", str(studies / "high"), "--filters", "gncf", "--objective", "pointing_rmse",
+                 "--grid", "gncf.alpha=0.7,0.95", "--workers", "2", "--out", str(out), "--json", str(js)]) == 0
+    text = capsys.readouterr().out
+    doc = json.loads(js.read_text())
+    assert doc["filters"]["gncf"]["errors_deg"] == g["errors_deg"]  # the CLI's numbers are the library's
+    assert "tuned" not in doc  # one filter: no comparison of algorithms
+    assert f"{g['cv']['error_deg']:>10.3f}" in text and "Plotly.newPlot('fig-surface-gncf'" in out.read_text()
+    assert main(["tune", str(studies / "high"), "--grid", "kalman.q=1"]) == 2
+    assert "--grid expects" in capsys.readouterr().err
+    assert main(["tune", str(studies / "high"), "--filters", "gncf", "--grid", "gncf.gamma=1,2"]) == 2
+    assert "has no gain" in capsys.readouterr().err
