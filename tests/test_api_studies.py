@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 
 from handbench.api.app import create_app
 from handbench.api.settings import Settings
+from handbench.optimise import optimise_study
 from handbench.pipeline import run_study
 from handbench.simulate.session import simulate_study
 
@@ -56,7 +57,37 @@ def test_study_statistics_and_reports(setup):
     assert pdf.content.startswith(b"%PDF")
     z = zipfile.ZipFile(io.BytesIO(c.get(f"/api/studies/{stid}/report", params={"format": "csv"}).content))
     assert {"table_ii.csv", "statistics.csv", "table_ii_per_subject.csv", "study.json"} <= set(z.namelist())
+
+    # the study-page action: optimise the gains, in the background with progress
+    body = {"objective": "pointing_rmse", "filters": ["madgwick", "ekf"],
+            "grids": {"madgwick": {"beta": [0.02, 0.1], "zeta": [0.0]}, "ekf": {"acc_noise": [0.01]}}}
+    r = c.post(f"/api/studies/{stid}/optimisations", json=body)
+    assert r.status_code == 202, r.text
+    oid = r.json()["id"]
+    seen = set()
+    t0 = time.time()
+    while (o := c.get(f"/api/optimisations/{oid}").json())["status"] not in ("done", "failed"):
+        assert time.time() - t0 < 300
+        seen.add(o["step"])
+        time.sleep(0.2)
+    assert o["status"] == "done", o
+    assert any(s.startswith("madgwick: ") for s in seen)
+    res = c.get(f"/api/optimisations/{oid}/result").json()
+    direct = optimise_study(paths, ["madgwick", "ekf"], objective="pointing_rmse", grids=body["grids"])
+    for f in ("madgwick", "ekf"):
+        assert res["filters"][f]["cv"]["error_deg"] == pytest.approx(direct["filters"][f]["cv"]["error_deg"], abs=1e-12)
+        assert res["filters"][f]["in_sample"]["params"] == direct["filters"][f]["in_sample"]["params"]
+    assert set(res["figures"]) == {"surface-madgwick", "surface-ekf"} and len(res["table_ii_tuned"]) == 8
+    assert [o["id"] for o in c.get(f"/api/studies/{stid}/optimisations").json()] == [oid]
+    rep = c.get(f"/api/optimisations/{oid}/report")
+    assert rep.status_code == 200 and 'id="tuning"' in rep.text and 'id="compare"' in rep.text
+    r = c.post(f"/api/studies/{stid}/optimisations", json={"grids": {"madgwick": {"gamma": [1.0]}}})
+    assert r.status_code == 422 and "no gain 'gamma'" in r.json()["message"]
+    r = c.post(f"/api/studies/{stid}/optimisations", json={"grids": {"madgwick": {"beta": [-1.0]}}})
+    assert r.status_code == 422 and r.json()["code"] == "invalid_gain"
+    assert c.post("/api/studies/nope/optimisations", json={}).status_code == 404
     assert c.delete(f"/api/studies/{stid}").status_code == 204
+    assert c.get(f"/api/optimisations/{oid}").status_code == 404
     assert c.get(f"/api/studies/{stid}").status_code == 404
 
 

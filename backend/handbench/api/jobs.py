@@ -116,7 +116,7 @@ class Jobs:
             self.store.update_optimisation(oid, status="running", step="starting")
             executor = make_executor(self.scheduler, 2)
             res = optimise_study([self.store.session_dir(s) for s in study["params"]["session_ids"]], filters,
-                                 objective=params["objective"], weight=params["weight"],
+                                 objective=params["objective"], weight=params["weight"], grids=params.get("grids"),
                                  method=study["params"]["method"], executor=executor, progress=progress)
             self.store.save_result(f"optimisation-{oid}", res)
             self.store.update_optimisation(oid, status="done", progress=1.0, step="done", finished=time.time())

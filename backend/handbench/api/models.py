@@ -233,6 +233,8 @@ class OptimisationRequest(BaseModel):
     objective: Literal["static_dof", "pointing_rmse", "mix"] = "static_dof"
     weight: float = Field(0.5, ge=0, le=1, description="mix: the weight of the static error")
     filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=1)
+    grids: dict[FilterName, dict[str, list[float]]] = Field(
+        default_factory=dict, description="replace a filter's grid: {filter: {gain: [values]}} (default: handbench's)")
 
 
 class OptimisationInfo(BaseModel):

@@ -11,7 +11,7 @@ from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import OptimisationInfo, OptimisationRequest, OptimisationResult
 
 router = APIRouter(tags=["optimisations"])
-ERRORS = error_responses(404, 409, 422)
+ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _study_done(request: Request, study_id: str) -> dict:
@@ -42,7 +42,25 @@ def _result(request: Request, oid: str) -> dict:
 def start_optimisation(request: Request, study_id: str, body: OptimisationRequest) -> OptimisationInfo:
     """Optimise each filter's gains for the study's sessions (grid, refinement, leave-one-subject-out
     cross-validation), then Table II at the tuned gains beside the paper's."""
+    from dataclasses import fields
+
+    from handbench.filters import make_params
+
     _study_done(request, study_id)
+    for name, grid in body.grids.items():
+        if name not in body.filters:
+            raise ApiError(422, "invalid_request", f"a grid is given for {name}, which is not optimised", "grids")
+        known = {f.name for f in fields(make_params(name))}
+        for gain, values in grid.items():
+            if gain not in known:
+                raise ApiError(422, "invalid_request", f"{name} has no gain {gain!r}", f"grids.{name}")
+            if not values or len(values) > 50:
+                raise ApiError(422, "invalid_request", f"{name}.{gain}: give 1 to 50 values", f"grids.{name}.{gain}")
+            for v in values:
+                try:
+                    make_params(name, {gain: v})
+                except ValueError as e:
+                    raise ApiError(422, "invalid_gain", str(e), f"grids.{name}.{gain}") from None
     store = request.app.state.store
     oid = store.add_optimisation(study_id, body.model_dump())
     request.app.state.jobs.start_optimisation(oid, study_id, body.model_dump())
