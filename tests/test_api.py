@@ -223,7 +223,8 @@ def test_upload_as_files_in_one_request(client):
 
 def test_filters_describe_the_paper_gains(client):
     info = {f["name"]: f for f in client.get("/api/filters").json()}
-    assert set(info) == {"ekf", "gncf", "madgwick"}
+    assert set(info) == {"ekf", "gncf", "madgwick", "vqf"}
+    assert [n for n, f in info.items() if f["beyond_paper"]] == ["vqf"] and "beyond the paper" in info["vqf"]["label"]
     for name, f in info.items():
         p = make_params(name)
         for g in f["gains"]:

@@ -63,9 +63,18 @@ def test_imu_and_optical_joint_angles_against_truth(evaluated, full_subject):
         j, k = names.index(d), OPTICAL_DOFS.index(d)
         true_on_opt = np.interp(t_o, t_g, truth["joint_angles_rad"][:, j])
         assert np.degrees(np.nanmean(np.abs(opt[:, k] - true_on_opt))) < 1.5, d
-        for name in ("ekf", "madgwick"):
+        for name in ("ekf", "madgwick", "vqf"):  # vqf: beyond the paper, through the same chain
             imu = ev.imu_angles(name, make_params(name), "static_grasps")[:, j]
             assert np.degrees(np.mean(np.abs(imu - truth["joint_angles_rad"][:, j]))) < 9.7, (name, d)
+
+
+def test_vqf_runs_through_the_same_pipeline(evaluated):
+    ev, paper = evaluated
+    r = ev.evaluate(["ekf", "vqf"], traces=False)
+    assert set(r["algorithms"]["vqf"]["table_ii"]) == set(TABLE_II_FIELDS)
+    assert all(np.isfinite(v) for v in r["algorithms"]["vqf"]["table_ii"].values())
+    assert r["algorithms"]["vqf"]["params"]["tau_acc"] == 3.0
+    assert r["algorithms"]["ekf"]["metrics"] == paper["algorithms"]["ekf"]["metrics"]  # cached, unchanged
 
 
 def test_changed_gains_recompute_only_that_filter(evaluated):
@@ -204,8 +213,8 @@ def test_evaluate_cli(tmp_path, capsys):
     assert doc["algorithms"]["madgwick"]["params"]["beta"] == 0.05
     tr = doc["traces"]["ekf"]["circular_pointing"]
     assert len(tr["t_s"]) == len(tr["imu_deg"]) and "optical_deg" in tr
-    assert main(["evaluate", str(root), "--set", "vqf.gain=1"]) == 2
-    assert "unknown filter 'vqf'" in capsys.readouterr().err
+    assert main(["evaluate", str(root), "--set", "kalman.gain=1"]) == 2
+    assert "unknown filter 'kalman'" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--filters", "ekf", "--set", "madgwick.beta=1"]) == 2
 
 

@@ -37,9 +37,10 @@ GRIDS: dict[str, dict[str, list[float]]] = {
     "madgwick": {"beta": [0.01, 0.02, 0.041, 0.08, 0.16, 0.32], "zeta": [0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2]},
     "gncf": {"alpha": [0.5, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99]},
     "ekf": {"gyr_noise": [1e-5, 3e-5, 8.7266e-5, 3e-4, 1e-3], "acc_noise": [1e-3, 3.9227e-3, 1e-2, 3e-2, 1e-1]},
+    "vqf": {"tau_acc": [0.5, 1.0, 2.0, 3.0, 5.0, 10.0], "tau_mag": [3.0, 9.0, 20.0, 60.0]},
 }
 #: gains refined in log steps (they span decades)
-LOG_GAINS = {"beta", "gyr_noise", "acc_noise", "mag_noise", "bias_rw"}
+LOG_GAINS = {"beta", "gyr_noise", "acc_noise", "mag_noise", "bias_rw", "tau_acc", "tau_mag"}
 
 
 def objective_names(objective: str, weight: float) -> tuple[str, ...]:

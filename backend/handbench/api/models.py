@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-FilterName = Literal["ekf", "gncf", "madgwick"]
+FilterName = Literal["ekf", "gncf", "madgwick", "vqf"]  # vqf: beyond the paper
 
 
 class RecordingInfo(BaseModel):
@@ -27,7 +27,8 @@ class SessionInfo(BaseModel):
 
 
 class RunRequest(BaseModel):
-    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=1)
+    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick", "vqf"], min_length=1,
+                                      description="default: the paper's three and VQF (beyond the paper)")
     overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
         default_factory=dict, description="gains per filter, e.g. {\"madgwick\": {\"beta\": 0.05}}")
     method: Literal["anatomical", "paper"] = "anatomical"
@@ -152,6 +153,8 @@ class RunTraces(BaseModel):
 
 
 class StudyRequest(RunRequest):
+    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=2,
+                                      description="default: the paper's three (add vqf to compare it too)")
     name: str = Field(min_length=1, max_length=200)
     session_ids: list[str] = Field(min_length=3, description="at least three subjects' sessions")
 
@@ -169,6 +172,8 @@ class StudyInfo(BaseModel):
 
 class ViewerRequest(BaseModel):
     recording: str
+    filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick", "vqf"], min_length=1,
+                                      description="one hand per filter (and the optical reference)")
     t_s: float = Field(0.0, ge=0, description="glove time to show, s")
     layout: Literal["side_by_side", "overlay"] = "side_by_side"
     overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
@@ -208,6 +213,7 @@ class GainInfo(BaseModel):
 class FilterInfo(BaseModel):
     name: FilterName
     label: str
+    beyond_paper: bool = Field(description="not one of the filters Kieliba et al. compared")
     gains: list[GainInfo]
 
 

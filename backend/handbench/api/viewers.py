@@ -13,7 +13,7 @@ from handbench.viewer.scene import HAND_NAMES, HandScene
 
 __all__ = ["Viewers"]
 
-ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")
+ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")  # the paper's three and VQF
 
 
 class Viewers:
@@ -27,15 +27,15 @@ class Viewers:
         return self._scenes.get(sid)
 
     def open(self, sid: str, recording: str, *, t_s: float = 0.0, layout: str = "side_by_side",
-             overrides: dict[str, dict] | None = None) -> HandScene:
-        """Open (or re-point) the session's viewer at one recording."""
+             overrides: dict[str, dict] | None = None, filters=ALGORITHMS) -> HandScene:
+        """Open (or re-point) the session's viewer at one recording: one hand per filter."""
         ev = self.jobs.evaluator(sid)
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None:
                 scene = self._scenes[sid] = HandScene(ev.model)
-        self._params[sid] = {a: dict((overrides or {}).get(a, {})) for a in ALGORITHMS}
-        tracks = {a: self._track(sid, a, recording) for a in ALGORITHMS}
+        self._params[sid] = {a: dict((overrides or {}).get(a, {})) for a in filters}
+        tracks = {a: self._track(sid, a, recording) for a in ALGORITHMS if a in filters}
         if ev.session.recording(recording).vicon is not None:
             tracks["optical"] = self._optical_track(ev, recording)
         scene.set_layout(layout)
@@ -62,7 +62,7 @@ class Viewers:
     def retune(self, sid: str, algorithm: str, overrides: dict) -> bool:
         """After a gain change: re-pose that algorithm's hand if the viewer shows it."""
         scene = self._scenes.get(sid)
-        if scene is None or scene.recording is None:
+        if scene is None or scene.recording is None or algorithm not in self._params.get(sid, {}):
             return False
         self._params[sid][algorithm] = dict(overrides)
         scene.set_track(algorithm, *self._track(sid, algorithm, scene.recording))

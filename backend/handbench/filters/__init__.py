@@ -1,4 +1,5 @@
-"""The three orientation filters compared by Kieliba et al. (§II.C), one module each.
+"""The three orientation filters compared by Kieliba et al. (§II.C), one module each — and VQF
+(Laidig & Seel 2023) as a state-of-the-art comparator beyond the paper.
 
 Every filter is a frozen params dataclass (defaults = the paper's values) plus one batch call::
 
@@ -16,15 +17,20 @@ from handbench.filters._common import FilterResult, params_replace
 from handbench.filters.ekf import EKFParams, ekf
 from handbench.filters.gncf import GNCFParams, gncf
 from handbench.filters.madgwick import MadgwickParams, madgwick
+from handbench.filters.vqf_filter import VQFParams, vqf
 
-__all__ = ["FILTERS", "FilterResult", "MadgwickParams", "GNCFParams", "EKFParams",
-           "madgwick", "gncf", "ekf", "make_params", "run_filter"]
+__all__ = ["FILTERS", "PAPER_FILTERS", "BEYOND_PAPER", "FilterResult", "MadgwickParams", "GNCFParams", "EKFParams",
+           "VQFParams", "madgwick", "gncf", "ekf", "vqf", "make_params", "run_filter"]
 
 FILTERS: dict[str, tuple[type, Callable[..., FilterResult]]] = {
     "madgwick": (MadgwickParams, madgwick),
     "gncf": (GNCFParams, gncf),
     "ekf": (EKFParams, ekf),
+    "vqf": (VQFParams, vqf),
 }
+#: the filters Kieliba et al. compared; the others are comparators beyond the paper
+PAPER_FILTERS = ("ekf", "gncf", "madgwick")
+BEYOND_PAPER = ("vqf",)
 
 
 def make_params(name: str, overrides: dict[str, object] | None = None):

@@ -21,7 +21,7 @@ LABELS = {
     "pointing_rmse_deg": "Circular pointing RMSE (°)",
     "cpu_time_s": "CPU time per repeatability trial (s)",
 }
-ALGO_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick"}
+ALGO_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick", "vqf": "VQF (beyond the paper)"}
 
 
 def _p(p: float) -> str:

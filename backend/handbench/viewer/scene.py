@@ -18,7 +18,7 @@ from handbench.viz.report import COLORS, LABELS
 
 __all__ = ["HandScene", "HAND_NAMES", "replay_html"]
 
-HAND_NAMES = ("ekf", "gncf", "madgwick", "optical")
+HAND_NAMES = ("ekf", "gncf", "madgwick", "vqf", "optical")
 _COLORS = COLORS
 _LABELS = {**LABELS, "optical": "optical (VICON)"}
 # hand frame (x dorsal, y distal, z radial) → viser's world (z up): palm down, fingers along +x
@@ -59,7 +59,8 @@ class HandScene:
         if self.layout == "overlay":
             return np.zeros(3)
         spacing = 1.1 * self.model.hand_length_m  # across the palm, with room for spread fingers
-        return np.array([0.0, (i - 1.5) * spacing, 0.0])
+        n = max(1, len(self._tracks))
+        return np.array([0.0, (i - (n - 1) / 2) * spacing, 0.0])
 
     def set_recording(self, recording: str, tracks: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         """The hands to show: ``{name: (t_s (T,), joint angles (T, 20) rad)}`` on the glove's clock;

@@ -121,7 +121,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       const ov = Object.fromEntries(Object.entries(result.algorithms).map(([k, v]) => [k, v.params]));
       const { data, error } = await api.POST("/api/sessions/{session_id}/viewer", {
         params: { path: { session_id: sessionId } },
-        body: { recording, t_s: 0, layout: layout3d, overrides: ov as never },
+        body: { recording, t_s: 0, layout: layout3d, overrides: ov as never, filters: Object.keys(result.algorithms) as Algorithm[] },
       });
       if (error) return setError(errorText(error));
       setViewer(data.url);
@@ -263,13 +263,13 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       {run && result && gains && (
         <>
           <section className="gain-row">
-            {filters.map((f) => (
+            {filters.filter((f) => result.algorithms[f.name]).map((f) => (
               <GainPanel key={f.name} info={f} values={gains[f.name]} onChange={(v) => changeGains(f.name, v)}
                 busy={!!busy[f.name]} error={tuneErr[f.name] ?? null} />
             ))}
           </section>
           <section className="traces">
-            {ALGORITHMS.map((a) => {
+            {ALGORITHMS.filter((a) => result.algorithms[a]).map((a) => {
               const { fig, rmse } = traceFigure(a);
               const headline = recordingError(kind, metrics[a]);
               return (

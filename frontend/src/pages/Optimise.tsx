@@ -109,7 +109,7 @@ export function Optimise({ study }: { study: StudyInfo }) {
           </div>
           <table className="table-ii">
             <caption>Table II at the paper's and the tuned gains</caption>
-            <thead><tr><th>Characteristic</th>{result.table_ii_paper[0]?.cells.map((_, i) => <th key={i} colSpan={2}>{LABELS[ALGORITHMS.filter((a) => result.filters[a])[i]] ?? ""}</th>)}</tr></thead>
+            <thead><tr><th>Characteristic</th>{result.table_ii_paper[0]?.cells.map((_, i) => <th key={i} colSpan={2}>{LABELS[Object.keys(result.filters)[i]] ?? ""}</th>)}</tr></thead>
             <tbody>
               {result.table_ii_paper.map((row, k) => (
                 <tr key={row.field}>

@@ -8,7 +8,8 @@ from dataclasses import fields
 from fastapi import APIRouter
 
 from handbench.api.models import FilterInfo, GainInfo
-from handbench.filters import make_params
+from handbench.filters import BEYOND_PAPER, PAPER_FILTERS, make_params
+from handbench.report.export import ALGO_LABELS
 
 router = APIRouter(tags=["filters"])
 
@@ -29,14 +30,17 @@ _GAINS = {
         "mag_noise": ("", 1e-4, 1.0, "log", "magnetometer noise (relative)"),
         "bias_rw": ("rad/s/√s", 1e-7, 1e-2, "log", "gyro-bias random walk"),
     },
+    "vqf": {
+        "tau_acc": ("s", 0.1, 30.0, "log", "τ_acc (tilt correction time constant)"),
+        "tau_mag": ("s", 0.3, 100.0, "log", "τ_mag (heading correction time constant)"),
+    },
 }
-_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick"}
 
 
 @router.get("/api/filters", response_model=list[FilterInfo])
 def list_filters() -> list[FilterInfo]:
     out = []
-    for name in ("ekf", "gncf", "madgwick"):
+    for name in PAPER_FILTERS + BEYOND_PAPER:
         defaults = make_params(name)
         gains = []
         for f in fields(defaults):
@@ -45,5 +49,5 @@ def list_filters() -> list[FilterInfo]:
             unit, lo, hi, scale, label = _GAINS[name][f.name]
             gains.append(GainInfo(name=f.name, label=label, unit=unit, default=getattr(defaults, f.name),
                                   min=lo, max=hi, scale=scale))
-        out.append(FilterInfo(name=name, label=_LABELS[name], gains=gains))
+        out.append(FilterInfo(name=name, label=ALGO_LABELS[name], beyond_paper=name in BEYOND_PAPER, gains=gains))
     return out

@@ -46,10 +46,10 @@ def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> Viewe
     s = _session_or_404(request, session_id)
     if body.recording not in {r["id"] for r in s["recordings"]}:
         raise ApiError(404, "not_found", f"session {session_id} has no recording {body.recording!r}", "recording")
-    check_overrides(list(body.overrides), body.overrides)
+    check_overrides(body.filters, body.overrides)
     try:
         scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
-                                               overrides=body.overrides)
+                                               overrides=body.overrides, filters=body.filters)
     except ValueError as e:
         raise ApiError(422, "invalid_request", str(e), "recording") from None
     return _state(session_id, scene)
