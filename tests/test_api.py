@@ -231,3 +231,11 @@ def test_filters_describe_the_paper_gains(client):
             assert g["default"] == getattr(p, g["name"]) and g["min"] <= g["default"] <= g["max"]
     assert {g["name"] for g in info["madgwick"]["gains"]} >= {"beta", "zeta", "beta_startup"}
     assert [g["name"] for g in info["gncf"]["gains"]] == ["alpha"]
+
+
+def test_download_names_survive_any_subject_id():
+    from handbench.api.routes import attachment
+
+    h = attachment('handbench-Łukasz "x"\n.html')["Content-Disposition"]
+    h.encode("latin-1")  # an HTTP header must be; the subject id need not
+    assert 'filename="handbench-_ukasz_x_.html"' in h and "filename*=UTF-8''handbench-%C5%81ukasz%20%22x%22%0A.html" in h

@@ -85,13 +85,26 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.wait_for_function("document.querySelector('[data-testid=upload-error]')?.innerText.includes('broken.zip')")
     assert "is not a .zip file" in page.get_by_test_id("upload-error").inner_text()
 
-    # the sample session through the page: upload, then processing with its steps shown
+    # a file dropped on the drop zone is checked the same way
+    page.evaluate("""() => { const dt = new DataTransfer(); dt.items.add(new File([new Uint8Array([1, 2, 3])], 'notes.txt'));
+        document.querySelector('[data-testid=dropzone]').dispatchEvent(
+            new DragEvent('drop', {dataTransfer: dt, bubbles: true, cancelable: true})); }""")
+    page.wait_for_function("document.querySelector('[data-testid=upload-error]')?.innerText.includes('notes.txt')")
+    assert "is not a .zip file or a session folder" in page.get_by_test_id("upload-error").inner_text()
+
+    # the sample session's folder through the page (a browser prefixes each path with the folder's name)
+    page.locator("[data-testid=dir-input]").set_input_files(str(SAMPLE_SESSION))
+    page.get_by_test_id("upload-done").wait_for(timeout=180000)
+    assert page.locator("[data-testid=sessions] tbody tr").count() == 2
+
+    # the sample session as a .zip through the page: upload, then processing with its steps shown
     z = tmp_path / "S01.zip"
     z.write_bytes(zip_of(SAMPLE_SESSION))
     page.locator("[data-testid=zip-input]").set_input_files(str(z))
     page.get_by_test_id("run-progress").wait_for(timeout=30000)
-    page.get_by_test_id("upload-done").wait_for(timeout=180000)
-    assert page.locator("[data-testid=sessions] tbody tr").count() == 2
+    page.wait_for_function("document.querySelectorAll('[data-testid=sessions] tbody tr').length === 3",
+                           timeout=180000)
+    page.get_by_test_id("upload-done").wait_for()
     page.screenshot(path=str(ARTIFACTS / "sessions.png"), full_page=True)
 
     # the dashboard of the new session

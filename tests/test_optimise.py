@@ -8,7 +8,7 @@ import pytest
 
 from handbench.cli import main
 from handbench.executor import DaskExecutor, LocalExecutor, make_executor
-from handbench.optimise import optimise_filter, optimise_study, sweep
+from handbench.optimise import _grid_points, optimise_filter, optimise_study, select_gains, sweep
 from handbench.pipeline import TABLE_II_FIELDS, find_sessions, run_study
 from handbench.simulate.session import simulate_study
 
@@ -56,13 +56,55 @@ def test_cross_validated_error_is_at_least_the_in_sample_error(tuned):
         E = np.asarray(r["errors_deg"])
         assert E.shape == (3, len(r["points"])) and r["n_grid_points"] == 3 * 5  # the paper's ζ = 0.02 added
         assert len(r["points"]) > r["n_grid_points"]  # the refinement added points
-        assert r["in_sample"]["error_deg"] == pytest.approx(E.mean(axis=0).min(), abs=1e-12)
+        # each fold chooses among the grid and its own refinement; the in-sample optimum among its own
+        assert all(f["candidates"] > r["n_grid_points"] for f in r["cv"]["folds"])
         assert r["cv"]["error_deg"] >= r["in_sample"]["error_deg"]
-        assert r["in_sample"]["error_deg"] <= r["paper"]["error_deg"]
-        for s, f in enumerate(r["cv"]["folds"]):  # each fold chose on the others only
-            others = np.delete(E, s, axis=0).mean(axis=0)
-            assert f["params"] == r["points"][int(np.argmin(others))]
-            assert f["error_deg"] == E[s, int(np.argmin(others))]
+
+
+def _synthetic(optima, fail=None):
+    """Errors of subjects whose best gains are ``optima`` [(β, ζ)]: a bowl in (log β, ζ)."""
+    def evaluate(pts, label):
+        E = np.array([[np.log(p["beta"] / b) ** 2 + 10 * (p["zeta"] - z) ** 2 for p in pts] for b, z in optima])
+        if fail:
+            s, bad = fail
+            for i, p in enumerate(pts):
+                if p == bad:
+                    E[s, i] = np.nan
+        return E
+    return evaluate
+
+
+SYN_GRID = {"beta": [0.01, 0.02, 0.04, 0.08, 0.16], "zeta": [0.0, 0.05, 0.1, 0.2]}
+SYN_PAPER = {"beta": 0.04, "zeta": 0.05}
+
+
+def _chosen(sel, i):
+    return sel["points"][i]
+
+
+def test_a_fold_never_sees_its_held_out_subject():
+    base = [(0.02, 0.0), (0.03, 0.05), (0.05, 0.1), (0.1, 0.05)]
+    moved = [(0.16, 0.2)] + base[1:]  # subject 0 wants something else entirely
+    a = select_gains(_grid_points(SYN_GRID, SYN_PAPER), _synthetic(base), SYN_GRID, SYN_PAPER)
+    b = select_gains(_grid_points(SYN_GRID, SYN_PAPER), _synthetic(moved), SYN_GRID, SYN_PAPER)
+    # fold 0: the same candidate points and the same choice, whatever subject 0's data …
+    cand = lambda sel, s: {tuple(sorted(sel["points"][i].items())) for i in sel["candidates"][s]}  # noqa: E731
+    assert cand(a, 0) == cand(b, 0) and _chosen(a, a["folds"][0]) == _chosen(b, b["folds"][0])
+    # … only its score on subject 0 changes; the in-sample choice sees everyone and moves
+    assert a["errors"][0, a["folds"][0]] != b["errors"][0, b["folds"][0]]
+    assert _chosen(a, a["best"]) != _chosen(b, b["best"])
+    # the refinement found gains between the grid values: subject 2's fold-free optimum (0.05, 0.1)
+    assert any(p["beta"] not in SYN_GRID["beta"] for p in a["points"])
+
+
+def test_gains_that_fail_for_one_subject_are_never_chosen():
+    base = [(0.02, 0.0), (0.02, 0.0), (0.02, 0.0)]
+    ok = select_gains(_grid_points(SYN_GRID, SYN_PAPER), _synthetic(base), SYN_GRID, SYN_PAPER, refine=False)
+    assert _chosen(ok, ok["best"]) == {"beta": 0.02, "zeta": 0.0}
+    bad = select_gains(_grid_points(SYN_GRID, SYN_PAPER), _synthetic(base, (2, {"beta": 0.02, "zeta": 0.0})),
+                       SYN_GRID, SYN_PAPER, refine=False)
+    assert _chosen(bad, bad["best"]) != {"beta": 0.02, "zeta": 0.0}
+    assert all(_chosen(bad, f) != {"beta": 0.02, "zeta": 0.0} for f in bad["folds"])
 
 
 def test_dask_local_cluster_gives_the_local_numbers(studies, executor):

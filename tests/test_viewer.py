@@ -154,6 +154,13 @@ def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(servi
     base = f"http://127.0.0.1:{port}"
     # without the token neither the page nor its websocket is served
     assert httpx.get(f"{base}/viewer/{sid}/").status_code == 401
+    # the dashboard's address takes ?token= once and sets a cookie for the pages — not for the API,
+    # which takes the header only (another page cannot ride the cookie into it)
+    r = httpx.get(f"{base}/?token=tok3n")
+    assert r.status_code == 200 and r.cookies.get("handbench_token") == "tok3n"
+    assert httpx.get(f"{base}/", cookies={"handbench_token": "tok3n"}).status_code == 200
+    assert httpx.get(f"{base}/api/sessions", cookies={"handbench_token": "tok3n"}).status_code == 401
+    assert "handbench_token" not in httpx.get(f"{base}/viewer/nope/?token=tok3n").cookies
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 720})

@@ -54,7 +54,7 @@ class LocalExecutor:
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.shutdown(cancel_futures=True)
             self._pool = None
 
 
@@ -84,10 +84,14 @@ class DaskExecutor:
         futs = self.client.map(fn, items, pure=False)
         index = {f.key: i for i, f in enumerate(futs)}
         out: list = [None] * len(items)
-        for n, f in enumerate(dask_completed(futs), start=1):
-            out[index[f.key]] = f.result()
-            if progress:
-                progress(n)
+        try:
+            for n, f in enumerate(dask_completed(futs), start=1):
+                out[index[f.key]] = f.result()
+                if progress:
+                    progress(n)
+        except BaseException:
+            self.client.cancel(futs)
+            raise
         return out
 
     def close(self) -> None:
@@ -97,10 +101,15 @@ class DaskExecutor:
 
 def _gather(futures: dict, done: Iterable, n: int, progress) -> list:
     out: list = [None] * n
-    for k, f in enumerate(done, start=1):
-        out[futures[f]] = f.result()
-        if progress:
-            progress(k)
+    try:
+        for k, f in enumerate(done, start=1):
+            out[futures[f]] = f.result()
+            if progress:
+                progress(k)
+    except BaseException:
+        for f in futures:  # one task failed: the others are not worth waiting for
+            f.cancel()
+        raise
     return out
 
 

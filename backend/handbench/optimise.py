@@ -9,10 +9,10 @@ Kieliba et al. compare the filters at one set of gains each and warn that the co
    RMSE, or ``w · static + (1 − w) · pointing``;
 2. a local refinement: around each grid optimum a fold chooses (and the all-subject one), the
    3^d points half a grid step away in every gain (log steps for gains spanning decades);
-3. leave-one-subject-out cross-validation over every evaluated point: fold ``s`` picks the point
-   with the least mean error over the other subjects and is scored on subject ``s``.  The CV
-   error (mean over folds) is the honest estimate; the in-sample error (the least mean over all
-   subjects) can only be lower — every fold chooses from the same points.
+3. leave-one-subject-out cross-validation: fold ``s`` makes every choice — its grid optimum, the
+   refinement around it, the final point — on the other subjects only, and is scored on subject
+   ``s``.  The CV error (mean over folds) is the honest estimate; the in-sample error (all
+   subjects choose and are scored) the optimistic one.
 
 Every (session, chunk of points) is one task of :mod:`handbench.executor`, so a sweep runs on
 local processes or on a Dask cluster with identical numbers.
@@ -29,7 +29,8 @@ import numpy as np
 
 from handbench.filters import make_params
 
-__all__ = ["OBJECTIVES", "GRIDS", "LOG_GAINS", "objective_names", "sweep", "optimise_filter", "optimise_study"]
+__all__ = ["OBJECTIVES", "GRIDS", "LOG_GAINS", "objective_names", "sweep", "select_gains", "optimise_filter",
+           "optimise_study"]
 
 OBJECTIVES = ("static_dof", "pointing_rmse", "mix")
 #: coarse grids (the paper's gains are added to each)
@@ -139,51 +140,76 @@ def optimise_filter(sessions, filter_name: str, *, objective: str = "static_dof"
     if unknown:
         raise ValueError(f"{filter_name} has no gain(s) {sorted(unknown)}")
     points = _grid_points(grid, paper)
-    stage = {"n": 0}
 
-    def run(pts, label):
-        stage["n"] += 1
+    def evaluate(pts, label):
         return sweep(sessions, filter_name, pts, objective=objective, weight=weight, method=method, executor=executor,
                      progress=(lambda k, n: progress(f"{filter_name}: {label}", k, n)) if progress else None)
 
-    errors = run(points, "grid")
-    n_coarse = len(points)
-
-    def fold_choices(E):
-        n = E.shape[0]
-        total = np.nansum(E, axis=0)
-        return [int(np.argmin((total - np.nan_to_num(E[s])) / (n - 1))) for s in range(n)], int(np.argmin(total / n))
-
-    if refine:
-        folds, best = fold_choices(errors)
-        centers = {_key(points[i]): points[i] for i in set(folds) | {best}}
-        seen = {_key(p) for p in points}
-        extra = []
-        for c in centers.values():
-            for p in _around(c, grid, paper):
-                if _key(p) not in seen:
-                    seen.add(_key(p))
-                    extra.append(p)
-        if extra:
-            errors = np.concatenate([errors, run(extra, "refinement")], axis=1)
-            points = points + extra
-    folds, best = fold_choices(errors)
-    n = errors.shape[0]
+    sel = select_gains(points, evaluate, grid, paper, refine=refine)
+    E, points = sel["errors"], sel["points"]
+    n = E.shape[0]
     names = subjects or [str(s) for s in sessions]
     paper_i = next(i for i, p in enumerate(points) if all(p[k] == float(paper[k]) for k in grid))
-    cv = [{"held_out": names[s], "params": points[folds[s]], "error_deg": float(errors[s, folds[s]])} for s in range(n)]
-    own = [int(np.nanargmin(errors[s])) for s in range(n)]
+    folds, best = sel["folds"], sel["best"]
+    cv = [{"held_out": names[s], "params": points[folds[s]], "error_deg": float(E[s, folds[s]]),
+           "candidates": len(sel["candidates"][s])} for s in range(n)]
+    own = [int(np.argmin(np.where(sel["usable"], np.nan_to_num(E[s], nan=np.inf), np.inf))) for s in range(n)]
     return {
         "filter": filter_name, "objective": objective, "weight": weight, "gains": list(grid),
         "grid": {k: sorted(set(float(v) for v in grid[k]) | {float(paper[k])}) for k in grid},
-        "subjects": names, "points": points, "n_grid_points": n_coarse, "errors_deg": errors.tolist(),
-        "paper": {"params": {k: float(paper[k]) for k in grid},
-                  "error_deg": float(np.mean(errors[:, paper_i]))},
-        "in_sample": {"params": points[best], "error_deg": float(np.mean(errors[:, best]))},
+        "subjects": names, "points": points, "n_grid_points": sel["n_grid"], "errors_deg": E.tolist(),
+        "paper": {"params": {k: float(paper[k]) for k in grid}, "error_deg": float(np.mean(E[:, paper_i]))},
+        "in_sample": {"params": points[best], "error_deg": float(np.mean(E[:, best]))},
         "cv": {"folds": cv, "error_deg": float(np.mean([f["error_deg"] for f in cv]))},
-        "per_subject_optimum": [{"subject": names[s], "params": points[own[s]], "error_deg": float(errors[s, own[s]])}
+        "per_subject_optimum": [{"subject": names[s], "params": points[own[s]], "error_deg": float(E[s, own[s]])}
                                 for s in range(n)],
     }
+
+
+def select_gains(points: list[dict], evaluate: Callable[[list[dict], str], np.ndarray], grid: dict, paper: dict, *,
+                 refine: bool = True) -> dict:
+    """The selection logic of :func:`optimise_filter`, free of any filter: ``evaluate(points, label)``
+    gives the errors ``(subjects, points)``.
+
+    Fold ``s`` sees only the other subjects: its grid choice, the refinement around that choice and
+    its final choice among the grid and that refinement are all made on them; the held-out subject
+    enters only through its score.  The in-sample optimum has its own refinement, around the
+    all-subject grid choice.  A point whose error is not finite for every subject is unusable
+    gains (the filter failed on someone) and is never chosen."""
+    E = np.asarray(evaluate(points, "grid"), dtype=float)
+    n_grid = len(points)
+    n = E.shape[0]
+    if n < 2:
+        raise ValueError(f"cross-validation needs at least 2 subjects, got {n}")
+
+    def best_among(rows, idx):
+        ok = [i for i in idx if np.all(np.isfinite(E[:, i]))]
+        if not ok:
+            raise ValueError("no gains gave a finite error for every subject")
+        return ok[int(np.argmin(rows[:, ok].mean(axis=0)))]
+
+    grid_idx = list(range(n_grid))
+    fold_centre = [best_among(np.delete(E, s, axis=0), grid_idx) for s in range(n)]
+    centre = best_among(E, grid_idx)
+    index = {_key(p): i for i, p in enumerate(points)}
+    around: dict[int, list[int]] = {}
+    if refine:
+        extra = []
+        for c in sorted(set(fold_centre) | {centre}):
+            for p in _around(points[c], grid, paper):
+                if _key(p) not in index:
+                    index[_key(p)] = len(points) + len(extra)
+                    extra.append(p)
+        if extra:
+            E = np.concatenate([E, np.asarray(evaluate(extra, "refinement"), dtype=float)], axis=1)
+            points = points + extra
+        around = {c: sorted({index[_key(p)] for p in _around(points[c], grid, paper)}) for c in set(fold_centre) | {centre}}
+    candidates = [sorted(set(grid_idx) | set(around.get(fold_centre[s], []))) for s in range(n)]
+    folds = [best_among(np.delete(E, s, axis=0), candidates[s]) for s in range(n)]
+    best = best_among(E, sorted(set(grid_idx) | set(around.get(centre, []))))
+    usable = np.all(np.isfinite(E), axis=0)
+    return {"points": points, "errors": E, "n_grid": n_grid, "folds": folds, "best": best,
+            "candidates": candidates, "usable": usable}
 
 
 def optimise_study(paths, filters=("ekf", "gncf", "madgwick"), *, objective: str = "static_dof", weight: float = 0.5,

@@ -58,18 +58,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
         @app.middleware("http")
         async def require_token(request: Request, call_next):
-            # the API takes the header; the viewer page (an iframe: no headers) takes ?token= once and
-            # then a cookie, which its websocket carries too
+            # The API takes the header only (so another page cannot ride a cookie into it).  The
+            # pages — the dashboard and the viewer (an iframe: no headers) — take ?token= once and
+            # then an HttpOnly cookie, which the viewer's websocket carries too.
+            path = request.url.path
+            api = path.startswith("/api/")
             given = request.headers.get("authorization", "")
             ok = given.startswith("Bearer ") and matches(given[7:])
-            viewer_page = request.url.path.startswith("/viewer/")
-            via_query = viewer_page and matches(request.query_params.get("token", ""))
-            ok = ok or via_query or matches(request.cookies.get("handbench_token", ""))
-            if not ok and request.url.path != "/api/health" and request.method != "OPTIONS":
+            via_query = not api and request.method == "GET" and matches(request.query_params.get("token", ""))
+            ok = ok or via_query or (not api and matches(request.cookies.get("handbench_token", "")))
+            if not ok and path != "/api/health" and request.method != "OPTIONS":
                 return JSONResponse(status_code=401, content=ErrorBody(
                     code="unauthorized", message="missing or wrong access token (Authorization: Bearer …)").model_dump())
             response = await call_next(request)
-            if via_query:
+            if via_query and response.status_code < 400:
                 response.set_cookie("handbench_token", settings.access_token, httponly=True, samesite="strict",
                                     path="/")
             return response

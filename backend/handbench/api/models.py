@@ -178,6 +178,7 @@ class ViewerRequest(BaseModel):
     layout: Literal["side_by_side", "overlay"] = "side_by_side"
     overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
         default_factory=dict, description="gains per filter for its hand (default: the paper's)")
+    method: Literal["anatomical", "paper"] = Field("anatomical", description="joint angles, as in the run")
 
 
 class ViewerUpdate(BaseModel):

@@ -8,7 +8,6 @@ Deterministic for a seed: subject ``i`` of seed ``s`` draws everything from
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -210,17 +209,13 @@ def simulate_study(out_dir: str | Path, n_subjects: int, seed: int, protocol: st
     if not 0.0 <= gyro_bias_rw_deg <= 1.0:
         raise ValueError(f"the gyro-bias random walk must be 0 to 1 °/s/√s, got {gyro_bias_rw_deg}")
     jobs = [(str(out_dir), i, seed, protocol, fmt, gyro_bias_rw_deg) for i in range(n_subjects)]
+    from handbench.executor import LocalExecutor
+
     workers = workers or min(n_subjects, max(1, math.floor((__import__("os").cpu_count() or 1))))
-    paths = []
-    if workers == 1:
-        for j in jobs:
-            paths.append(Path(_write_one(j)))
-            if progress:
-                progress(paths[-1].name)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for p in ex.map(_write_one, jobs):
-                paths.append(Path(p))
-                if progress:
-                    progress(paths[-1].name)
+    ex = LocalExecutor(workers)  # the batch seam (handbench.executor); one process: in this one
+    try:
+        done = ex.map(_write_one, jobs, progress=(lambda k: progress(f"S{k:02d}")) if progress else None)
+    finally:
+        ex.close()
+    paths = [Path(p) for p in done]
     return paths

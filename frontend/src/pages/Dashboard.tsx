@@ -99,7 +99,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       g[f.name] = Object.fromEntries(f.gains.map((s) => [s.name, typeof p[s.name] === "number" ? (p[s.name] as number) : s.default]));
     }
     setGains(g);
-  }, [result, filters]);
+  }, [result, filters, recording]);
 
   const kind = session?.recordings.find((r) => r.id === recording)?.kind ?? "";
   const duration = session?.recordings.find((r) => r.id === recording)?.duration_s ?? 0;
@@ -121,7 +121,10 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       const ov = Object.fromEntries(Object.entries(result.algorithms).map(([k, v]) => [k, v.params]));
       const { data, error } = await api.POST("/api/sessions/{session_id}/viewer", {
         params: { path: { session_id: sessionId } },
-        body: { recording, t_s: 0, layout: layout3d, overrides: ov as never, filters: Object.keys(result.algorithms) as Algorithm[] },
+        body: {
+          recording, t_s: 0, layout: layout3d, overrides: ov as never, method: run.params.method,
+          filters: Object.keys(result.algorithms) as Algorithm[],
+        },
       });
       if (error) return setError(errorText(error));
       setViewer(data.url);
@@ -161,8 +164,16 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       );
     }
     tuners.current = made;
-    return () => Object.values(made).forEach((l) => l?.cancel());
+    return () => {
+      Object.values(made).forEach((l) => l?.cancel());
+      setBusy({}); // a cancelled request reports nothing
+    };
   }, [filters, sessionId, recording]);
+
+  // the session's viser server is only needed while its dashboard is open
+  useEffect(() => () => {
+    void api.DELETE("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } } });
+  }, [sessionId]);
 
   const changeGains = (name: Algorithm, values: Record<string, number>) => {
     setGains((g) => (g ? { ...g, [name]: values } : g));
@@ -231,10 +242,15 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     const { data, error } = await api.POST("/api/sessions/{session_id}/runs", { params: { path: { session_id: sessionId } }, body: { overrides: ov as never } });
     if (error) return setError(errorText(error));
     setWorking(data);
-    const end = await followRun(data.id, setWorking);
-    setWorking(null);
-    if (end.status !== "done") return setError(`processing ${end.status}: ${end.error ?? ""}`);
-    await loadRun();
+    try {
+      const end = await followRun(data.id, setWorking);
+      if (end.status !== "done") return setError(`processing ${end.status}: ${end.error ?? ""}`);
+      await loadRun();
+    } catch (e) {
+      setError(e instanceof Error ? e.message : String(e));
+    } finally {
+      setWorking(null);
+    }
   };
 
   const cursor = Math.round(t * 10) / 10; // the plots' cursor moves in 0.1 s steps (cheap redraws)

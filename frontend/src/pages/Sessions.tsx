@@ -78,8 +78,11 @@ export function SessionsPage() {
   const onDrop = async (e: React.DragEvent) => {
     e.preventDefault();
     setOver(false);
-    const items = Array.from(e.dataTransfer.items).map((i) => i.webkitGetAsEntry()).filter((x): x is FileSystemEntry => !!x);
-    const files = (await Promise.all(items.map((it) => entryFiles(it)))).flat();
+    const entries = Array.from(e.dataTransfer.items).map((i) => i.webkitGetAsEntry()).filter((x): x is FileSystemEntry => !!x);
+    // folders come as entries; where the browser gives none, the dropped files themselves
+    const files = entries.length
+      ? (await Promise.all(entries.map((it) => entryFiles(it)))).flat()
+      : Array.from(e.dataTransfer.files).map((f) => ({ file: f, path: f.name }));
     await send(classify(files));
   };
 

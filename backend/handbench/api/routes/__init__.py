@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from urllib.parse import quote
+
 from handbench.api.errors import ApiError
 from handbench.filters import make_params
 
@@ -15,3 +18,10 @@ def check_overrides(filters, overrides) -> None:
             make_params(name, gains)
         except ValueError as e:
             raise ApiError(422, "invalid_gain", str(e), f"overrides.{name}") from None
+
+
+def attachment(filename: str) -> dict[str, str]:
+    """A ``Content-Disposition`` header for a download whose name may hold any character (a subject
+    id): an ASCII fallback and the UTF-8 name (RFC 6266)."""
+    ascii_name = re.sub(r"[^A-Za-z0-9._-]+", "_", filename) or "download"
+    return {"Content-Disposition": f"attachment; filename=\"{ascii_name}\"; filename*=UTF-8''{quote(filename, safe='')}"}

@@ -9,6 +9,7 @@ from fastapi.responses import HTMLResponse
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import OptimisationInfo, OptimisationRequest, OptimisationResult
+from handbench.api.routes import attachment
 
 router = APIRouter(tags=["optimisations"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -61,7 +62,15 @@ def start_optimisation(request: Request, study_id: str, body: OptimisationReques
                     make_params(name, {gain: v})
                 except ValueError as e:
                     raise ApiError(422, "invalid_gain", str(e), f"grids.{name}.{gain}") from None
+        total = 1
+        for values in grid.values():
+            total *= len(values)
+        if total > 2000:
+            raise ApiError(422, "invalid_request", f"{name}: {total} grid points; at most 2000", f"grids.{name}")
     store = request.app.state.store
+    busy = [o for o in store.optimisations(study_id) if o["status"] in ("queued", "running")]
+    if busy:
+        raise ApiError(409, "busy", f"study {study_id} is being optimised already ({busy[0]['id']})", "study_id")
     oid = store.add_optimisation(study_id, body.model_dump())
     request.app.state.jobs.start_optimisation(oid, study_id, body.model_dump())
     return OptimisationInfo(**store.optimisation(oid))
@@ -100,5 +109,4 @@ def optimisation_report(request: Request, optimisation_id: str):
     from handbench.report.tuning_html import render_tuning_html
 
     res = _result(request, optimisation_id)
-    return HTMLResponse(render_tuning_html(res), headers={
-        "Content-Disposition": f'attachment; filename="handbench-tuning-{optimisation_id}.html"'})
+    return HTMLResponse(render_tuning_html(res), headers=attachment(f"handbench-tuning-{optimisation_id}.html"))

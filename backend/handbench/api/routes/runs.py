@@ -12,7 +12,7 @@ from fastapi.responses import StreamingResponse
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.encoding import encode_traces
 from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
-from handbench.api.routes import check_overrides
+from handbench.api.routes import attachment, check_overrides
 
 router = APIRouter(tags=["runs"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -102,7 +102,7 @@ def run_report(request: Request, run_id: str):
         raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
     result = request.app.state.store.result(run_id)
     name = f"handbench-{result['session']}-{run_id}.html"
-    return HTMLResponse(render_session_html(result), headers={"Content-Disposition": f'attachment; filename="{name}"'})
+    return HTMLResponse(render_session_html(result), headers=attachment(name))
 
 
 @router.get("/api/runs/{run_id}/traces", response_model=RunTraces, responses=ERRORS)

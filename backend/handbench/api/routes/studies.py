@@ -11,7 +11,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
-from handbench.api.routes import check_overrides
+from handbench.api.routes import attachment, check_overrides
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -62,8 +62,13 @@ def get_study(request: Request, study_id: str) -> StudyInfo:
 
 @router.delete("/{study_id}", status_code=204, responses=ERRORS)
 def delete_study(request: Request, study_id: str) -> None:
-    _study_or_404(request, study_id)
-    request.app.state.store.delete_study(study_id)
+    st = _study_or_404(request, study_id)
+    store = request.app.state.store
+    if st["status"] in ("queued", "running") or any(o["status"] in ("queued", "running")
+                                                    for o in store.optimisations(study_id)):
+        raise ApiError(409, "busy", f"study {study_id} is being evaluated or optimised: delete it when that ends",
+                       "study_id")
+    store.delete_study(study_id)
 
 
 @router.get("/{study_id}/statistics", response_model=StudyStatistics, responses=ERRORS)
@@ -93,11 +98,11 @@ def study_report(request: Request, study_id: str, format: Literal["html", "pdf",
             return HTMLResponse(write_html(res, Path(tmp) / "r.html").read_text(encoding="utf-8"))
         if format == "pdf":
             return Response(write_pdf(res, Path(tmp) / "r.pdf").read_bytes(), media_type="application/pdf",
-                            headers={"Content-Disposition": f'attachment; filename="study-{study_id}.pdf"'})
+                            headers=attachment(f"study-{study_id}.pdf"))
         paths = write_csv(res, Path(tmp)) + [write_json(res, Path(tmp) / "study.json")]
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
             for p in paths:
                 z.write(p, p.name)
         return Response(buf.getvalue(), media_type="application/zip",
-                        headers={"Content-Disposition": f'attachment; filename="study-{study_id}.zip"'})
+                        headers=attachment(f"study-{study_id}.zip"))

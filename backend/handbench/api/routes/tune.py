@@ -25,7 +25,5 @@ def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
         out = ev.tune(body.filter, body.params, body.recording)
     except ValueError as e:
         raise ApiError(422, "invalid_gain", str(e), "params") from None
-    viewer = request.app.state.viewers.get(session_id)
-    if viewer is not None and viewer.recording == body.recording:
-        request.app.state.viewers.retune(session_id, body.filter, body.params)  # the tuned hand re-poses
+    request.app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
     return TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))

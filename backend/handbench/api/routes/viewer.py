@@ -49,7 +49,7 @@ def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> Viewe
     check_overrides(body.filters, body.overrides)
     try:
         scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
-                                               overrides=body.overrides, filters=body.filters)
+                                               overrides=body.overrides, filters=body.filters, method=body.method)
     except ValueError as e:
         raise ApiError(422, "invalid_request", str(e), "recording") from None
     return _state(session_id, scene)
