@@ -16,6 +16,17 @@ class Cancelled(Exception):
     pass
 
 
+def _failed(update, e: Exception, **extra) -> None:
+    """Record a background job's failure: a ValueError says what was wrong with the input (its
+    message is the user's), anything else is a bug (logged with its traceback)."""
+    if isinstance(e, ValueError):
+        message = str(e)
+    else:
+        traceback.print_exc()
+        message = f"{type(e).__name__}: {e}"
+    update(status="failed", error=message, finished=time.time(), **extra)
+
+
 class Jobs:
     def __init__(self, store, scheduler: str | None = None):
         self.store = store
@@ -80,11 +91,8 @@ class Jobs:
             study["provenance"]["sessions"] = list(sessions)  # ids, not the store's paths
             self.store.save_result(f"study-{stid}", study)
             self.store.update_study(stid, status="done", progress=1.0, finished=time.time())
-        except ValueError as e:
-            self.store.update_study(stid, status="failed", error=str(e), finished=time.time())
         except Exception as e:  # keep the server alive; the study says what went wrong
-            traceback.print_exc()
-            self.store.update_study(stid, status="failed", error=f"{type(e).__name__}: {e}", finished=time.time())
+            _failed(lambda **f: self.store.update_study(stid, **f), e)
 
     def start_optimisation(self, oid: str, stid: str, params: dict) -> None:
         threading.Thread(target=self._optimise_work, args=(oid, stid, params), daemon=True,
@@ -120,12 +128,8 @@ class Jobs:
                                  method=study["params"]["method"], executor=executor, progress=progress)
             self.store.save_result(f"optimisation-{oid}", res)
             self.store.update_optimisation(oid, status="done", progress=1.0, step="done", finished=time.time())
-        except ValueError as e:
-            self.store.update_optimisation(oid, status="failed", step="failed", error=str(e), finished=time.time())
         except Exception as e:  # keep the server alive; the optimisation says what went wrong
-            traceback.print_exc()
-            self.store.update_optimisation(oid, status="failed", step="failed", error=f"{type(e).__name__}: {e}",
-                                           finished=time.time())
+            _failed(lambda **f: self.store.update_optimisation(oid, **f), e, step="failed")
         finally:
             if executor is not None:
                 executor.close()
@@ -154,11 +158,7 @@ class Jobs:
             self.store.update_run(rid, status="done", progress=1.0, step="done", finished=time.time())
         except Cancelled:
             self.store.update_run(rid, status="cancelled", step="cancelled", finished=time.time())
-        except ValueError as e:
-            self.store.update_run(rid, status="failed", step="failed", error=str(e), finished=time.time())
         except Exception as e:  # keep the server alive; the run says what went wrong
-            traceback.print_exc()
-            self.store.update_run(rid, status="failed", step="failed", error=f"{type(e).__name__}: {e}",
-                                  finished=time.time())
+            _failed(lambda **f: self.store.update_run(rid, **f), e, step="failed")
         finally:
             self._cancel.pop(rid, None)
