@@ -52,7 +52,9 @@ def test_study_statistics_and_reports(setup):
     assert st["tables"]["static_dof_error_deg"] == direct["tables"]["static_dof_error_deg"]
     assert st["statistics"]["pointing_rmse_deg"]["bf_anova"] == pytest.approx(direct["statistics"]["pointing_rmse_deg"]["bf_anova"])
     html = c.get(f"/api/studies/{stid}/report")
-    assert html.status_code == 200 and 'id="table-ii"' in html.text
+    assert html.status_code == 200 and 'id="table-ii"' in html.text and 'id="replay"' not in html.text
+    html = c.get(f"/api/studies/{stid}/report", params={"replay": "true"})
+    assert html.status_code == 200 and 'id="replay"' in html.text and "__VISER_EMBED_DATA__" in html.text
     pdf = c.get(f"/api/studies/{stid}/report", params={"format": "pdf"})
     assert pdf.content.startswith(b"%PDF")
     z = zipfile.ZipFile(io.BytesIO(c.get(f"/api/studies/{stid}/report", params={"format": "csv"}).content))

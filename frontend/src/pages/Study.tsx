@@ -86,6 +86,11 @@ export function StudyPage() {
                     {f.toUpperCase()}
                   </button>
                 ))}
+                {st.status === "done" && (
+                  <button type="button" onClick={() => download(`/api/studies/${st.id}/report?format=html&replay=true`, `handbench-${st.name}-3d.html`).catch((e) => setError(String(e.message ?? e)))}>
+                    HTML with 3D replay
+                  </button>
+                )}
               </td>
             </tr>
           ))}

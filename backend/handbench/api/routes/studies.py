@@ -85,8 +85,10 @@ def study_statistics(request: Request, study_id: str) -> dict:
 
 @router.get("/{study_id}/report", responses={**ERRORS, 200: {"content": {"text/html": {}, "application/pdf": {},
                                                                          "application/zip": {}}}})
-def study_report(request: Request, study_id: str, format: Literal["html", "pdf", "csv"] = "html"):
-    """The comparison report: a self-contained HTML file, a PDF, or a zip of CSV files and study.json."""
+def study_report(request: Request, study_id: str, format: Literal["html", "pdf", "csv"] = "html",
+                 replay: bool = False):
+    """The comparison report: a self-contained HTML file (``replay=true``: with a 3D replay of the
+    first subject's circular pointing embedded), a PDF, or a zip of CSV files and study.json."""
     import tempfile
     from pathlib import Path
 
@@ -95,7 +97,13 @@ def study_report(request: Request, study_id: str, format: Literal["html", "pdf",
     res = _result(request, study_id)
     with tempfile.TemporaryDirectory() as tmp:
         if format == "html":
-            return HTMLResponse(write_html(res, Path(tmp) / "r.html").read_text(encoding="utf-8"))
+            from handbench.report.replay import study_replay
+
+            try:
+                rep = study_replay(res) if replay else None
+            except ValueError as e:
+                raise ApiError(409, "no_replay", str(e), "replay") from None
+            return HTMLResponse(write_html(res, Path(tmp) / "r.html", rep).read_text(encoding="utf-8"))
         if format == "pdf":
             return Response(write_pdf(res, Path(tmp) / "r.pdf").read_bytes(), media_type="application/pdf",
                             headers=attachment(f"study-{study_id}.pdf"))
