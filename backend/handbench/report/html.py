@@ -53,7 +53,7 @@ def render_html(study: dict, replay: str | None = None) -> str:
     return f"""<!doctype html><html lang=en><head><meta charset=utf-8>
 <title>handbench report — {len(study['subjects'])} subjects</title><style>{_CSS}</style>
 <script>{plotly.offline.get_plotlyjs()}</script></head><body>
-<h1>Comparison of three hand pose reconstruction algorithms</h1>
+<h1>Comparison of hand pose reconstruction algorithms: {html.escape(', '.join(ALGO_LABELS.get(a, a) for a in algos))}</h1>
 <p>{len(study['subjects'])} subjects ({html.escape(', '.join(study['subjects']))}); joint angles:
 {html.escape(study['method'])}.  Mean ± SD across subjects; tests as Kieliba et al. §II.E.3 (RM-ANOVA with
 Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonferroni post-hoc at α = 0.017

@@ -37,7 +37,7 @@ def render_session_html(result: dict) -> str:
     return f"""<!doctype html><html lang=en><head><meta charset=utf-8>
 <title>handbench — session {html.escape(result['session'])}</title><style>{_CSS}</style>
 <script>{plotly.offline.get_plotlyjs()}</script></head><body>
-<h1>Session {html.escape(result['session'])}: three hand pose reconstruction algorithms compared</h1>
+<h1>Session {html.escape(result['session'])}: {html.escape(', '.join(ALGO_LABELS.get(a, a) for a in algos))} compared</h1>
 <p>Joint angles: {html.escape(result['method'])}.  One subject: each value is this session's (the
 study report adds the statistics across subjects).</p>
 <h2>Table II (this session)</h2>
