@@ -59,6 +59,10 @@ def wait(client, run_id, timeout=180):
 def test_first_start_imports_the_sample(client):
     s = client.get("/api/sessions").json()
     assert len(s) == 1 and s[0]["subject"] == "S01" and len(s[0]["recordings"]) == 7
+    # … and processes it, so the dashboard has results at once
+    runs = client.get(f"/api/sessions/{s[0]['id']}/runs").json()
+    assert len(runs) == 1 and runs[0]["params"]["filters"] == ["ekf", "gncf", "madgwick", "vqf"]
+    assert wait(client, runs[0]["id"])["status"] == "done"
 
 
 def test_upload_get_delete(client, sample_zip):

@@ -72,6 +72,13 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.goto(service + "/")
     page.get_by_role("heading", name="Sessions").wait_for()
     assert page.locator("[data-testid=sessions] tbody tr").count() == 1  # the bundled sample
+    # a new user's first look: the sample, processed on first start, has a working dashboard
+    page.locator("[data-testid=sessions] tbody a").first.click()
+    page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
+                           " return e && e.data && e.data.length >= 2; }", timeout=120000)
+    assert page.get_by_test_id("trace-vqf").count() == 1  # VQF, beyond the paper, beside the three
+    page.get_by_role("link", name="Sessions").click()
+    page.get_by_role("heading", name="Sessions").wait_for()
 
     # a rejected file: a clear message, nothing uploaded
     bad = tmp_path / "notes.txt"

@@ -85,7 +85,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
         app.mount("/", StaticFiles(directory=dist, html=True), name="dashboard")
     if settings.import_sample and not app.state.store.sessions() and SAMPLE_SESSION.is_dir():
-        sessions.import_session(app.state.store, SAMPLE_SESSION)
+        # first start: the sample session, processed in the background, so the dashboard works at once
+        from handbench.api.models import RunRequest
+
+        sid = sessions.import_session(app.state.store, SAMPLE_SESSION)
+        app.state.jobs.start(sid, RunRequest().model_dump())
     return app
 
 

@@ -65,9 +65,20 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   const [working, setWorking] = useState<RunInfo | null>(null);
 
   // ---- loading ---------------------------------------------------------------------------
-  const loadRun = useCallback(async () => {
+  const loadRun = useCallback(async (): Promise<void> => {
     const { data: runs, error } = await api.GET("/api/sessions/{session_id}/runs", { params: { path: { session_id: sessionId } } });
     if (error) return setError(errorText(error));
+    const pending = [...runs].reverse().find((r) => r.status === "queued" || r.status === "running");
+    if (pending && !runs.some((r) => r.status === "done")) {
+      // still being processed (e.g. the sample on first start): show its progress, then its result
+      setWorking(pending);
+      try {
+        await followRun(pending.id, setWorking);
+      } finally {
+        setWorking(null);
+      }
+      return loadRun();
+    }
     const last = [...runs].reverse().find((r) => r.status === "done") ?? null;
     setRun(last);
     if (last) {
