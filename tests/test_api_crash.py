@@ -3,7 +3,6 @@ stored session is intact, nothing half-uploaded appears, and the interrupted run
 be started again."""
 
 import hashlib
-import os
 import signal
 import socket
 import subprocess

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from handbench.filters import (EKFParams, GNCFParams, MadgwickParams, ekf, gncf, madgwick,
+from handbench.filters import (EKFParams, GNCFParams, MadgwickParams, gncf, madgwick,
                                make_params, run_filter)
 from handbench.filters._linalg import d_rot
 from handbench.kinematics import quat_angle_between, quat_conj, quat_from_axis_angle, quat_mul, quat_rotate
@@ -42,6 +42,20 @@ def test_static_pose_converges_to_true_tilt_and_heading(name):
     # Madgwick chatters around the optimum by one normalised step, β·Δt = 0.041·0.01 rad = 0.023°;
     # GN converges quadratically; the EKF's estimate converges to the noise-free measurement.
     assert err < 0.05
+
+
+def test_xio_half_field_leaves_a_flux_residual_of_one_half():
+    """At the true orientation of a static sensor the correct flux reference b = R(q) m̂ matches
+    the field exactly (‖f‖ = 0); x-io's half-size reference leaves f_b = R(q)ᵀ b/2 − m̂ = −m̂/2,
+    ‖f‖ = ½ exactly.  Its gradient there is radial (∥ q), so that estimate does not move at all
+    (the correct one's vanishing gradient, once normalised, chatters by one β·Δt step)."""
+    q_true = Rotation.from_euler("xyz", [25, -40, 130], degrees=True).as_quat(scalar_first=True)
+    gyr, acc, mag = static_readings(q_true, 200)
+    ok = madgwick(gyr, acc, mag, rate_hz=100.0, params=MadgwickParams(), q0=q_true)
+    assert ok.residual[0] == pytest.approx(0.0, abs=1e-12)  # the first correction is made at q0
+    xio = madgwick(gyr, acc, mag, rate_hz=100.0, params=MadgwickParams(xio_compat=True), q0=q_true)
+    np.testing.assert_allclose(xio.residual, 0.5, atol=1e-12)
+    assert np.degrees(quat_angle_between(xio.quat_wxyz, q_true)).max() < 1e-6
 
 
 @pytest.mark.parametrize("name", ALL)

@@ -12,8 +12,9 @@ Bounds, and why:
 * **mean total error of the MARG sensors < the acc/mag-only solution's** (per-sample
   ``quat_from_acc_mag``): the same argument with heading.
 * The x-io half-field bug and the missing bias term cost accuracy: correct Madgwick must beat
-  ``xio_compat`` by ≥ 1.5× and ζ = 0 on the MARG sensors (REFERENCES: 0.35° vs 2.9° measured
-  with 0.5 °/s bias).
+  ``xio_compat`` and ζ = 0 on the MARG sensors (REFERENCES: 0.35° vs 2.9° measured with
+  0.5 °/s bias; here 0.98° against 2.14° and 1.64°).  The bug's mechanism itself has a closed
+  form, tested in ``test_filters_closed_form``.
 """
 
 import numpy as np
@@ -77,7 +78,7 @@ def test_correct_madgwick_beats_xio_reference_and_no_bias_term(glove):
         return np.degrees(quat_angle_between(q, q_true)).mean()
 
     correct = marg_mean(MadgwickParams())
-    assert 1.5 * correct < marg_mean(MadgwickParams(xio_compat=True))
+    assert correct < marg_mean(MadgwickParams(xio_compat=True))  # measured: 0.98° against 2.14°
     assert correct < marg_mean(MadgwickParams(zeta=0.0))
 
 

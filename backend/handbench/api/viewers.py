@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import threading
 
-import numpy as np
-
 from handbench.filters import make_params
 from handbench.viewer.scene import HAND_NAMES, HandScene
 
@@ -57,14 +55,10 @@ class Viewers:
 
     @staticmethod
     def _optical_track(ev, recording: str):
-        from handbench.optical.angles import OPTICAL_DOFS
+        from handbench.optical.angles import OPTICAL_DOFS, on_model_dofs
 
         t_o, opt, _ = ev.optical_on_glove_time(recording)
-        names = ev.model.joint_names
-        a = np.full((opt.shape[0], len(names)), np.nan)  # the thumb has no optical angles
-        for j, d in enumerate(OPTICAL_DOFS):
-            a[:, names.index(d)] = opt[:, j]
-        return t_o, a
+        return t_o, on_model_dofs(opt, OPTICAL_DOFS, ev.model.joint_names)
 
     def retune(self, sid: str, algorithm: str, overrides: dict, recording: str) -> bool:
         """After a gain change on ``recording``: re-pose that algorithm's hand if the viewer shows

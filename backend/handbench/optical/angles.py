@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OPTICAL_DOFS", "hand_frame", "vector_angles", "optical_joint_angles"]
+__all__ = ["OPTICAL_DOFS", "hand_frame", "vector_angles", "optical_joint_angles", "on_model_dofs"]
 
 OPTICAL_DOFS = tuple(f"{f}_{j}" for f in "IMRL" for j in ("MCP_flex", "MCP_abd", "PIP", "DIP"))
 _HAND = {"I": "H_IM", "M": "H_IM", "R": "H_RL", "L": "H_RL"}
@@ -62,4 +62,13 @@ def optical_joint_angles(points: np.ndarray, labels: list[str] | tuple[str, ...]
         out[:, col[f"{f}_MCP_abd"]] = ang["PRX"][1]
         out[:, col[f"{f}_PIP"]] = _wrap(flex["INT"] - flex["PRX"])
         out[:, col[f"{f}_DIP"]] = _wrap(flex["DST"] - flex["INT"])  # a fist turns the tip past 180°
+    return out
+
+
+def on_model_dofs(angles: np.ndarray, dofs, joint_names) -> np.ndarray:
+    """Optical angles ``(F, len(dofs))`` laid out on the hand model's DoFs ``(F, len(joint_names))``;
+    DoFs the markers do not measure (the thumb's) are NaN."""
+    out = np.full((angles.shape[0], len(joint_names)), np.nan)
+    for j, d in enumerate(dofs):
+        out[:, list(joint_names).index(d)] = angles[:, j]
     return out

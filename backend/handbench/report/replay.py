@@ -12,6 +12,7 @@ def study_replay(study: dict, *, recording: str = "circular_pointing", seconds: 
                  fps: float = 10.0) -> str:
     """HTML of the replay of ``recording``'s first ``seconds`` (from the study's example traces)."""
     from handbench.model.hand import load_hand_model
+    from handbench.optical.angles import on_model_dofs
     from handbench.viewer.scene import replay_html
 
     ex = study.get("example_traces") or {}
@@ -29,10 +30,8 @@ def study_replay(study: dict, *, recording: str = "circular_pointing", seconds: 
         first = first or tr
     if "optical_deg" in first:
         opt = np.radians(np.asarray(first["optical_deg"], dtype=np.float64))
-        a = np.full((opt.shape[0], len(names)), np.nan)
-        for j, d in enumerate(first["optical_dofs"]):
-            a[:, names.index(d)] = opt[:, j]
-        tracks["optical"] = (np.asarray(first["t_s"], dtype=np.float64), a)
+        tracks["optical"] = (np.asarray(first["t_s"], dtype=np.float64),
+                             on_model_dofs(opt, first["optical_dofs"], names))
     t0 = float(np.asarray(first["t_s"])[0])
     t1 = min(float(np.asarray(first["t_s"])[-1]), t0 + seconds)
     return replay_html(model, tracks, t_start=t0, t_end=t1, fps=fps)

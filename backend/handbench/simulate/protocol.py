@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from handbench.io.session import GRASPS
-from handbench.kinematics.quaternion import quat_from_axis_angle, quat_mul
+from handbench.kinematics.quaternion import quat_mul
 from handbench.model.hand import HandModel
 from handbench.simulate.motion import interp_orientations, interp_vectors, min_jerk, tremor
 from handbench.simulate.postures import GRASP_HAND_ROTATION_DEG, posture

@@ -19,7 +19,6 @@ from handbench.viz.report import COLORS, LABELS
 __all__ = ["HandScene", "HAND_NAMES", "replay_html"]
 
 HAND_NAMES = ("ekf", "gncf", "madgwick", "vqf", "optical")
-_COLORS = COLORS
 _LABELS = {**LABELS, "optical": "optical (VICON)"}
 # hand frame (x dorsal, y distal, z radial) → viser's world (z up): palm down, fingers along +x
 _HAND_TO_WORLD = np.array([0.5, -0.5, -0.5, -0.5])  # wxyz: x_h → z, y_h → x, z_h → y
@@ -104,7 +103,7 @@ class HandScene:
             overlay_ref = name == "optical"
             mesh = self.server.scene.add_mesh_skinned(
                 f"/hands/{name}", m.vertices, m.faces, bone_wxyzs=m.bind_wxyz, bone_positions=m.bind_position,
-                skin_weights=m.skin_weights, color=_rgb(_COLORS[name]),
+                skin_weights=m.skin_weights, color=_rgb(COLORS[name]),
                 opacity=0.45 if overlay_ref else None, wxyz=_HAND_TO_WORLD, position=self._offset(i))
             label = self.server.scene.add_label(f"/labels/{name}", _LABELS[name],
                                                 position=self._offset(i) + np.array([0.0, 0.0, 0.06]))

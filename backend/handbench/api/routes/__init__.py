@@ -9,6 +9,27 @@ from handbench.api.errors import ApiError
 from handbench.filters import make_params
 
 
+def found(row: dict | None, kind: str, key: str, field: str) -> dict:
+    """A stored row, or a 404 naming the ``kind`` and ``key`` looked for."""
+    if row is None:
+        raise ApiError(404, "not_found", f"no {kind} {key!r}", field)
+    return row
+
+
+def finished(row: dict, kind: str, key: str, field: str) -> dict:
+    """A job's row once it is done, else a 409 saying what state it is in (and why it failed)."""
+    if row["status"] != "done":
+        why = f": {row['error']}" if row.get("error") else ""
+        raise ApiError(409, "not_ready", f"{kind} {key} is {row['status']}{why}", field)
+    return row
+
+
+def has_recording(session: dict, sid: str, recording: str) -> None:
+    """A 404 naming the recording when the session has none of that id."""
+    if recording not in {r["id"] for r in session["recordings"]}:
+        raise ApiError(404, "not_found", f"session {sid} has no recording {recording!r}", "recording")
+
+
 def check_overrides(filters, overrides) -> None:
     """Every gain names an evaluated filter and a valid field of its params: else a 422 naming it."""
     for name, gains in overrides.items():

@@ -9,32 +9,18 @@ from fastapi.responses import HTMLResponse
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import OptimisationInfo, OptimisationRequest, OptimisationResult
-from handbench.api.routes import attachment
+from handbench.api.routes import attachment, finished, found
 
 router = APIRouter(tags=["optimisations"])
 ERRORS = error_responses(400, 404, 409, 422)
 
 
-def _study_done(request: Request, study_id: str) -> dict:
-    st = request.app.state.store.study(study_id)
-    if st is None:
-        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
-    if st["status"] != "done":
-        raise ApiError(409, "not_ready", f"study {study_id} is {st['status']}", "study_id")
-    return st
-
-
 def _opt_or_404(request: Request, oid: str) -> dict:
-    o = request.app.state.store.optimisation(oid)
-    if o is None:
-        raise ApiError(404, "not_found", f"no optimisation {oid!r}", "optimisation_id")
-    return o
+    return found(request.app.state.store.optimisation(oid), "optimisation", oid, "optimisation_id")
 
 
 def _result(request: Request, oid: str) -> dict:
-    o = _opt_or_404(request, oid)
-    if o["status"] != "done":
-        raise ApiError(409, "not_ready", f"optimisation {oid} is {o['status']}", "optimisation_id")
+    finished(_opt_or_404(request, oid), "optimisation", oid, "optimisation_id")
     return request.app.state.store.result(f"optimisation-{oid}")
 
 
@@ -47,7 +33,8 @@ def start_optimisation(request: Request, study_id: str, body: OptimisationReques
 
     from handbench.filters import make_params
 
-    _study_done(request, study_id)
+    finished(found(request.app.state.store.study(study_id), "study", study_id, "study_id"), "study", study_id,
+             "study_id")
     for name, grid in body.grids.items():
         if name not in body.filters:
             raise ApiError(422, "invalid_request", f"a grid is given for {name}, which is not optimised", "grids")
@@ -78,8 +65,7 @@ def start_optimisation(request: Request, study_id: str, body: OptimisationReques
 
 @router.get("/api/studies/{study_id}/optimisations", response_model=list[OptimisationInfo], responses=ERRORS)
 def list_optimisations(request: Request, study_id: str) -> list[OptimisationInfo]:
-    if request.app.state.store.study(study_id) is None:
-        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
+    found(request.app.state.store.study(study_id), "study", study_id, "study_id")
     return [OptimisationInfo(**o) for o in request.app.state.store.optimisations(study_id)]
 
 

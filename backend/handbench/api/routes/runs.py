@@ -9,27 +9,23 @@ import json
 from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 
-from handbench.api.errors import ApiError, error_responses
+from handbench.api.errors import error_responses
 from handbench.api.encoding import encode_traces
 from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
-from handbench.api.routes import attachment, check_overrides
+from handbench.api.routes import attachment, check_overrides, finished, found, has_recording
 
 router = APIRouter(tags=["runs"])
 ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _run_or_404(request: Request, run_id: str) -> dict:
-    r = request.app.state.store.run(run_id)
-    if r is None:
-        raise ApiError(404, "not_found", f"no run {run_id!r}", "run_id")
-    return r
+    return found(request.app.state.store.run(run_id), "run", run_id, "run_id")
 
 
 @router.post("/api/sessions/{session_id}/runs", response_model=RunInfo, status_code=202, responses=ERRORS)
 def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
     store = request.app.state.store
-    if store.session(session_id) is None:
-        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    found(store.session(session_id), "session", session_id, "session_id")
     check_overrides(body.filters, body.overrides)
     rid = request.app.state.jobs.start(session_id, body.model_dump())
     return RunInfo(**store.run(rid))
@@ -38,8 +34,7 @@ def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
 @router.get("/api/sessions/{session_id}/runs", response_model=list[RunInfo], responses=ERRORS)
 def list_runs(request: Request, session_id: str) -> list[RunInfo]:
     store = request.app.state.store
-    if store.session(session_id) is None:
-        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    found(store.session(session_id), "session", session_id, "session_id")
     return [RunInfo(**r) for r in store.runs(session_id)]
 
 
@@ -83,9 +78,7 @@ async def run_events(request: Request, run_id: str):
 @router.get("/api/runs/{run_id}/result", response_model=RunResult, responses=ERRORS)
 def run_result(request: Request, run_id: str) -> dict:
     """Every metric per algorithm, the synchronisation and the provenance of a finished run."""
-    r = _run_or_404(request, run_id)
-    if r["status"] != "done":
-        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
+    finished(_run_or_404(request, run_id), "run", run_id, "run_id")
     return request.app.state.store.result(run_id)
 
 
@@ -97,9 +90,7 @@ def run_report(request: Request, run_id: str):
 
     from handbench.report.session_html import render_session_html
 
-    r = _run_or_404(request, run_id)
-    if r["status"] != "done":
-        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
+    finished(_run_or_404(request, run_id), "run", run_id, "run_id")
     result = request.app.state.store.result(run_id)
     name = f"handbench-{result['session']}-{run_id}.html"
     return HTMLResponse(render_session_html(result), headers=attachment(name))
@@ -111,12 +102,8 @@ def run_traces(request: Request, run_id: str, recording: str) -> RunTraces:
     to 20 Hz in the compact encoding (float32, base64)."""
     from handbench.filters import make_params
 
-    r = _run_or_404(request, run_id)
-    if r["status"] != "done":
-        raise ApiError(409, "not_ready", f"run {run_id} is {r['status']}", "run_id")
-    s = request.app.state.store.session(r["session_id"])
-    if recording not in {x["id"] for x in s["recordings"]}:
-        raise ApiError(404, "not_found", f"session {r['session_id']} has no recording {recording!r}", "recording")
+    r = finished(_run_or_404(request, run_id), "run", run_id, "run_id")
+    has_recording(request.app.state.store.session(r["session_id"]), r["session_id"], recording)
     p = r["params"]
     ev = request.app.state.jobs.evaluator(r["session_id"], p["method"])
     out = {name: encode_traces(ev.traces(name, make_params(name, p["overrides"].get(name)), recording))

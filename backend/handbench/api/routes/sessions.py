@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import SessionInfo
+from handbench.api.routes import found
 from handbench.io.session import SessionError, load_session, open_session_path
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -99,17 +100,13 @@ def list_sessions(request: Request) -> list[SessionInfo]:
 
 @router.get("/{session_id}", response_model=SessionInfo, responses=ERRORS)
 def get_session(request: Request, session_id: str) -> SessionInfo:
-    s = request.app.state.store.session(session_id)
-    if s is None:
-        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
-    return SessionInfo(**s)
+    return SessionInfo(**found(request.app.state.store.session(session_id), "session", session_id, "session_id"))
 
 
 @router.delete("/{session_id}", status_code=204, responses=ERRORS)
 def delete_session(request: Request, session_id: str) -> None:
     store = request.app.state.store
-    if store.session(session_id) is None:
-        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    found(store.session(session_id), "session", session_id, "session_id")
     request.app.state.viewers.close(session_id)
     request.app.state.jobs.forget(session_id)
     store.delete_session(session_id)

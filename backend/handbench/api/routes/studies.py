@@ -11,24 +11,18 @@ from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
-from handbench.api.routes import attachment, check_overrides
+from handbench.api.routes import attachment, check_overrides, finished, found
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _study_or_404(request: Request, study_id: str) -> dict:
-    st = request.app.state.store.study(study_id)
-    if st is None:
-        raise ApiError(404, "not_found", f"no study {study_id!r}", "study_id")
-    return st
+    return found(request.app.state.store.study(study_id), "study", study_id, "study_id")
 
 
 def _result(request: Request, study_id: str) -> dict:
-    st = _study_or_404(request, study_id)
-    if st["status"] != "done":
-        raise ApiError(409, "not_ready", f"study {study_id} is {st['status']}" + (f": {st['error']}" if st["error"] else ""),
-                       "study_id")
+    finished(_study_or_404(request, study_id), "study", study_id, "study_id")
     return request.app.state.store.result(f"study-{study_id}")
 
 

@@ -7,6 +7,7 @@ from fastapi import APIRouter, Request
 from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
+from handbench.api.routes import found, has_recording
 
 router = APIRouter(tags=["tune"])
 
@@ -15,11 +16,7 @@ router = APIRouter(tags=["tune"])
              responses=error_responses(400, 404, 422))
 def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
     store, jobs = request.app.state.store, request.app.state.jobs
-    s = store.session(session_id)
-    if s is None:
-        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
-    if body.recording not in {r["id"] for r in s["recordings"]}:
-        raise ApiError(404, "not_found", f"session {session_id} has no recording {body.recording!r}", "recording")
+    has_recording(found(store.session(session_id), "session", session_id, "session_id"), session_id, body.recording)
     ev = jobs.evaluator(session_id)
     try:
         out = ev.tune(body.filter, body.params, body.recording)

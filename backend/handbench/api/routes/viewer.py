@@ -12,16 +12,14 @@ from fastapi.responses import Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import BonePoses, ViewerRequest, ViewerState, ViewerUpdate
+from handbench.api.routes import check_overrides, found, has_recording
 
 router = APIRouter(tags=["viewer"])
 ERRORS = error_responses(400, 404, 422)
 
 
 def _session_or_404(request: Request, sid: str) -> dict:
-    s = request.app.state.store.session(sid)
-    if s is None:
-        raise ApiError(404, "not_found", f"no session {sid!r}", "session_id")
-    return s
+    return found(request.app.state.store.session(sid), "session", sid, "session_id")
 
 
 def _scene_or_404(request: Request, sid: str):
@@ -41,11 +39,7 @@ def _state(sid: str, scene) -> ViewerState:
 def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> ViewerState:
     """Open the session's 3D viewer (or point it at another recording): one hand per algorithm at
     the given gains, and the optical reference when the recording has VICON data."""
-    from handbench.api.routes import check_overrides
-
-    s = _session_or_404(request, session_id)
-    if body.recording not in {r["id"] for r in s["recordings"]}:
-        raise ApiError(404, "not_found", f"session {session_id} has no recording {body.recording!r}", "recording")
+    has_recording(_session_or_404(request, session_id), session_id, body.recording)
     check_overrides(body.filters, body.overrides)
     try:
         scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
