@@ -45,6 +45,12 @@ def wait_for(port: int, timeout: float = 60.0) -> None:
     raise SystemExit("the server did not start")
 
 
+def server_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far (Linux ``/proc``)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def zip_of(folder: Path) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
@@ -83,7 +89,7 @@ def main() -> None:
             dur = next(r["duration_s"] for r in c.get(f"/api/sessions/{sid_full}").json()["recordings"] if r["id"] == rec)
             c.post(f"/api/sessions/{sid_full}/tune", json={"filter": "madgwick", "params": {"beta": 0.05}, "recording": rec})
 
-        def one(i):
+        def one(i):  # every request has gains of its own: no answer comes from the cache
             with httpx.Client(base_url=base, timeout=60) as cc:
                 t = time.perf_counter()
                 r = cc.post(f"/api/sessions/{sid_full}/tune",
@@ -91,10 +97,14 @@ def main() -> None:
                 r.raise_for_status()
                 return time.perf_counter() - t
 
+        cpu0 = server_cpu_s(server.pid)
         alone = sorted(one(i) for i in range(20))
-        print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms")
+        cpu_per_call = (server_cpu_s(server.pid) - cpu0) / 20
+        print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms, "
+              f"server CPU {1000 * cpu_per_call:.1f} ms per call (10 clients on {os.cpu_count()} cores wait "
+              f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms)")
         with ThreadPoolExecutor(max_workers=10) as ex:
-            lat = sorted(ex.map(one, range(args.requests)))
+            lat = sorted(ex.map(one, range(100, 100 + args.requests)))
         p95 = lat[int(0.95 * (len(lat) - 1))]
         print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {args.requests} requests from 10 concurrent "
               f"clients: median {1000 * statistics.median(lat):.0f} ms, p95 {1000 * p95:.0f} ms   "

@@ -228,3 +228,21 @@ def test_tune_keeps_memory_bounded(evaluated):
         assert out["params"]["beta"] == pytest.approx(0.01 + 0.01 * i)
     assert len(ev._orient) <= before + _TUNE_KEEP
     assert ("madgwick", make_params("madgwick"), "circular_pointing") in ev._orient  # the paper's gains stay
+
+
+def test_traces_are_the_linear_interpolation_of_the_angles(evaluated):
+    """The cached grid gives ``np.interp`` of every DoF, and tune gives the metrics evaluate gives."""
+    ev, before = evaluated
+    rec = "circular_pointing"
+    p = make_params("madgwick")
+    doc = ev.traces("madgwick", p, rec)
+    t_g = ev.glove(rec).t_s
+    imu = ev.imu_angles("madgwick", p, rec)
+    ref = np.degrees(np.column_stack([np.interp(doc["t_s"], t_g, imu[:, j]) for j in range(imu.shape[1])]))
+    np.testing.assert_allclose(doc["imu_deg"], ref, rtol=0, atol=1e-12)
+    t_o, opt, _ = ev.optical_on_glove_time(rec)
+    j = OPTICAL_DOFS.index("I_MCP_flex")
+    np.testing.assert_allclose(doc["optical_deg"][:, j], np.degrees(np.interp(doc["t_s"], t_o, opt[:, j], left=np.nan,
+                                                                              right=np.nan)), atol=1e-12)
+    tuned = ev.tune("madgwick", {}, rec)
+    assert tuned["metrics"]["pointing_rmse_deg"] == before["algorithms"]["madgwick"]["metrics"]["pointing_rmse_deg"]

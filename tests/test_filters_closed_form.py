@@ -185,7 +185,7 @@ def test_rotation_jacobian_against_finite_differences(rng):
 
 def test_multirate_layout_and_batch_equals_single():
     rng = np.random.default_rng(2)
-    s, n = 3, 400
+    s, n = 3, 400  # lanes of 2 and 1 (tests/test_fast_kernels.py: 4, 2 and 1)
     gyr = rng.normal(0, 0.3, (s, n, 3))
     q = Rotation.random(random_state=4).as_quat(scalar_first=True)
     _, acc, mag = static_readings(q, n // 2)

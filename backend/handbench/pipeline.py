@@ -6,6 +6,7 @@ once, stored beside the session, and applied to every recording before the filte
 
 from __future__ import annotations
 
+import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -105,6 +106,9 @@ _TUNE_KEEP = 8  # tuned (filter, gains, recording) results kept in memory
 
 
 _POOL = None
+_COMPILED: set[str] = set()  # filters whose kernels this process has compiled or loaded
+_IN_FLIGHT = [0]  # pooled filter runs in progress
+_IN_FLIGHT_LOCK = threading.Lock()
 
 
 def _pool():
@@ -148,6 +152,7 @@ class Evaluator:
         self._optical: dict = {}
         self._offset: dict = {}
         self._baseline = None
+        self._grids: dict = {}
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
 
     # ---- cached steps -------------------------------------------------------------------
@@ -156,11 +161,14 @@ class Evaluator:
             self._glove[rec_id] = calibrated_glove(self.session, rec_id, self.calibration)
         return self._glove[rec_id]
 
-    def orientations(self, filter_name: str, params, rec_id: str, *, threads: int = 1):
+    def orientations(self, filter_name: str, params, rec_id: str, *, pooled: bool = False):
         """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording.
 
-        ``threads=2`` splits the sensors over two threads (the compiled kernels release the GIL):
-        the live-tuning path, where one filter runs alone."""
+        ``pooled=True`` runs the filter on the shared two-thread pool (the live-tuning path; the
+        compiled kernels release the GIL).  A call that finds the pool idle splits the sensors
+        over both threads (one slider, the fastest answer); one that finds other calls running
+        takes one thread, so that under load no CPU goes into splitting and joining and the
+        calls wait their turn instead of all slowing down together."""
         import time
 
         import numpy as np
@@ -172,22 +180,35 @@ class Evaluator:
             g = self.glove(rec_id)
             fn = FILTERS[filter_name][1]
             q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], heading_references(g.sensors, g.has_mag))
-            fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
-               acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compiled already: not timed
+            if filter_name not in _COMPILED:
+                fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
+                   acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compile (or load) outside the timing
+                _COMPILED.add(filter_name)
 
-            def run(sel):
+            def run(sel=slice(None)):
                 t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
                 out = fn(g.gyr_rad_s[sel], g.acc_m_s2[sel], g.mag_uT[sel], rate_hz=g.gyr_rate_hz,
                          acc_rate_hz=g.acc_rate_hz, params=params, q0=q0[sel])
                 return out.quat_wxyz, time.thread_time() - t0
 
-            n = len(g.sensors)
-            if threads > 1:
-                chunks = [slice(i * n // threads, (i + 1) * n // threads) for i in range(threads)]
-                parts = list(_pool().map(run, chunks))
-                self._orient[key] = (np.concatenate([p[0] for p in parts]), sum(p[1] for p in parts))
+            if not pooled:
+                self._orient[key] = run()
             else:
-                self._orient[key] = run(slice(None))
+                with _IN_FLIGHT_LOCK:
+                    alone = _IN_FLIGHT[0] == 0
+                    _IN_FLIGHT[0] += 1
+                try:
+                    if alone:
+                        n = len(g.sensors)
+                        parts = list(_pool().map(run, [slice(0, n // 2), slice(n // 2, n)]))
+                        # joined component-major: a filter giving a view of (S, 4, N) is copied, not transposed
+                        q = np.concatenate([p[0].transpose(0, 2, 1) for p in parts]).transpose(0, 2, 1)
+                        self._orient[key] = (q, sum(p[1] for p in parts))
+                    else:
+                        self._orient[key] = _pool().submit(run).result()
+                finally:
+                    with _IN_FLIGHT_LOCK:
+                        _IN_FLIGHT[0] -= 1
         return self._orient[key]
 
     def prefetch(self, jobs) -> None:
@@ -371,7 +392,7 @@ class Evaluator:
         metrics that recording gives.  Everything else comes from the caches."""
         params = make_params(filter_name, overrides)
         key = (filter_name, params, rec_id)
-        self.orientations(filter_name, params, rec_id, threads=2)
+        self.orientations(filter_name, params, rec_id, pooled=True)
         out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
                "traces": self.traces(filter_name, params, rec_id)}
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
@@ -394,23 +415,41 @@ class Evaluator:
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
         """IMU and optical joint angles (deg) of one recording on a common glove-time grid
         ``t0_s + i / rate_hz``: arrays ``imu_deg`` (T, DoFs) and, with VICON, ``optical_deg``
-        (T, optical DoFs; NaN outside the VICON recording or where markers were hidden)."""
+        (T, optical DoFs; NaN outside the VICON recording or where markers were hidden).
+        Linear interpolation; the grid and the optical part do not depend on the filter and are
+        kept per recording."""
+        import numpy as np
+
+        t, lo, w, optical = self._trace_grid(rec_id, rate_hz)
+        imu = self.imu_angles(filter_name, params, rec_id)
+        a = imu[lo]
+        doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
+               "imu_deg": np.degrees(a + (imu[lo + 1] - a) * w[:, None])}
+        doc.update(optical)
+        return doc
+
+    def _trace_grid(self, rec_id: str, rate_hz: float):
+        """``(t, lo, w, optical)``: the grid, each instant's glove sample ``lo`` and weight ``w``
+        of sample ``lo + 1``, and the optical fields of :meth:`traces`."""
         import numpy as np
 
         from handbench.optical.angles import OPTICAL_DOFS
 
-        g = self.glove(rec_id)
-        t = np.arange(g.t_s[0], g.t_s[-1], 1.0 / rate_hz)
-        imu = self.imu_angles(filter_name, params, rec_id)
-        doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
-               "imu_deg": np.degrees(np.column_stack([np.interp(t, g.t_s, imu[:, j]) for j in range(imu.shape[1])]))}
-        if self.session.recording(rec_id).vicon is not None:
-            t_o, opt, _ = self.optical_on_glove_time(rec_id)
-            doc["optical_dofs"] = list(OPTICAL_DOFS)
-            doc["optical_deg"] = np.degrees(np.column_stack([np.interp(t, t_o, opt[:, j], left=np.nan, right=np.nan)
-                                                             for j in range(opt.shape[1])]))
-            doc["vicon_offset_s"], doc["vicon_drift"] = self.clock(rec_id)
-        return doc
+        key = (rec_id, float(rate_hz))
+        if key not in self._grids:
+            t_g = self.glove(rec_id).t_s
+            t = np.arange(t_g[0], t_g[-1], 1.0 / rate_hz)
+            lo = np.clip(np.searchsorted(t_g, t, side="right") - 1, 0, t_g.shape[0] - 2)
+            w = (t - t_g[lo]) / (t_g[lo + 1] - t_g[lo])
+            optical: dict = {}
+            if self.session.recording(rec_id).vicon is not None:
+                t_o, opt, _ = self.optical_on_glove_time(rec_id)
+                optical["optical_dofs"] = list(OPTICAL_DOFS)
+                optical["optical_deg"] = np.degrees(np.column_stack(
+                    [np.interp(t, t_o, opt[:, j], left=np.nan, right=np.nan) for j in range(opt.shape[1])]))
+                optical["vicon_offset_s"], optical["vicon_drift"] = self.clock(rec_id)
+            self._grids[key] = (t, lo, w, optical)
+        return self._grids[key]
 
     def evaluate(self, filters=ALGORITHMS, overrides: dict[str, dict] | None = None, *, traces: bool = True,
                  progress: Callable[[str], None] | None = None) -> dict:

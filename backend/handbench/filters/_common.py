@@ -36,7 +36,9 @@ class FilterResult:
     ----------
     quat_wxyz:
         Sensor→earth orientation in the NWU earth frame, ``(N, 4)`` or ``(S, N, 4)``, unit norm,
-        one row per gyroscope sample (the state *after* that sample).
+        one row per gyroscope sample (the state *after* that sample).  It may be a strided view
+        of a component-major ``(S, 4, N)`` buffer (Madgwick's is: its consumers read one
+        component at a time).
     gyr_bias_rad_s:
         Estimated gyroscope bias in rad/s, same leading shape, 3 columns.  All zeros for a filter
         that estimates no bias (see ``estimates_bias``).
@@ -160,43 +162,44 @@ def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
                     squeeze=squeeze)
 
 
+_EXP = np.uint64(0x7FF0000000000000)  # the exponent bits of a float64: all set for inf and NaN
+_ABS = np.uint64(0x7FFFFFFFFFFFFFFF)  # every bit but the sign
+
+
+@njit(cache=True, nogil=True)
+def _count_bits(bits, mask, value):  # pragma: no cover - compiled
+    """How many of ``bits`` have ``bits & mask == value`` (integer work only, so it vectorises)."""
+    n = 0
+    for v in bits:
+        n += (v & mask) == value
+    return n
+
+
 @njit(cache=True, nogil=True)
 def _scan(g, a, mg):  # pragma: no cover - compiled
     """One pass over the inputs: first non-finite gyro sample (flat index or -1), whether acc or
     mag hold inf, and per sensor the first usable acc sample and whether mag is usable there."""
     n_sensors, n, _ = g.shape
     bad = -1
-    for si in range(n_sensors):
-        for i in range(n):
-            for c in range(3):
-                v = g[si, i, c]
-                if bad < 0 and not (v - v == 0.0):
-                    bad = si * n + i
-    inf_acc = False
-    inf_mag = False
+    if _count_bits(g.reshape(-1).view(np.uint64), _EXP, _EXP) > 0:  # inf or NaN somewhere: find it
+        for si in range(n_sensors):
+            for i in range(n):
+                for c in range(3):
+                    v = g[si, i, c]
+                    if bad < 0 and not (v - v == 0.0):
+                        bad = si * n + i
+    inf_acc = _count_bits(a.reshape(-1).view(np.uint64), _ABS, _EXP) > 0
+    inf_mag = _count_bits(mg.reshape(-1).view(np.uint64), _ABS, _EXP) > 0
     first = np.full(n_sensors, -1, np.int64)
     mag_ok = np.zeros(n_sensors, np.bool_)
     for si in range(n_sensors):
         for j in range(a.shape[1]):
-            ok = True
-            nrm = 0.0
-            for c in range(3):
-                v = a[si, j, c]
-                if v != v:
-                    ok = False
-                elif v - v != 0.0:
-                    inf_acc = True
-                    ok = False
-                nrm += v * v
-                w = mg[si, j, c]
-                if w == w and w - w != 0.0:
-                    inf_mag = True
-            if ok and nrm > 0.0 and first[si] < 0:
+            nrm = a[si, j, 0] * a[si, j, 0] + a[si, j, 1] * a[si, j, 1] + a[si, j, 2] * a[si, j, 2]
+            if nrm > 0.0 and nrm - nrm == 0.0:  # finite and non-zero
                 first[si] = j
-                m2 = 0.0
-                for c in range(3):
-                    m2 += mg[si, j, c] * mg[si, j, c]
+                m2 = mg[si, j, 0] * mg[si, j, 0] + mg[si, j, 1] * mg[si, j, 1] + mg[si, j, 2] * mg[si, j, 2]
                 mag_ok[si] = m2 > 0.0 and m2 == m2
+                break
     return bad, inf_acc, inf_mag, first, mag_ok
 
 

@@ -106,127 +106,192 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
         raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
     s, n, _ = p.gyr.shape
-    out_q = np.empty((s, n, 4))
+    out_q = np.empty((s, 4, n))  # component-major: the joint-angle kernels read it with unit stride
     out_b = np.empty((s, n, 3))
     out_r = np.empty((s, n))
     n_startup = int(math.ceil(params.startup_s * rate_hz - 1e-9))  # gyro steps in the start-up phase
     _kernel(p.gyr, p.acc, p.mag, p.q0, p.k, p.dt, float(params.beta), float(params.zeta),
             float(params.beta_startup), n_startup, 0.5 if params.xio_compat else 1.0,
             out_q, out_b, out_r)
-    q, b, r = p.finish(out_q, out_b, out_r)
+    q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
                         params=params, estimates_bias=params.zeta > 0)
 
 
+# The kernel.  One step of one sensor is a latency chain (the update, its norm, a square root, a
+# division: ≈ 70 cycles) that leaves most of the core idle, so sensors run four (then two, then
+# one) at a time in one loop: their chains overlap.  Each sensor's arithmetic is unchanged, so the
+# results are the same bits as one sensor at a time.
+
 @njit(cache=True, nogil=True)
 def _kernel(gyr, acc, mag, q0, k, dt, beta, zeta, beta_startup, n_startup, flux_scale,
             out_q, out_b, out_r):  # pragma: no cover - compiled
-    n_sensors, n, _ = gyr.shape
-    m_count = acc.shape[1]
-    dta = k * dt
-    for si in range(n_sensors):
-        w = q0[si, 0]
-        x = q0[si, 1]
-        y = q0[si, 2]
-        z = q0[si, 3]
-        bgx = 0.0
-        bgy = 0.0
-        bgz = 0.0
-        for i in range(n):
-            sw = 0.0
-            sx = 0.0
-            sy = 0.0
-            sz = 0.0
-            res = np.nan
-            gain = 0.0
-            j = i // k
-            if i - j * k == 0 and j < m_count:
-                ax = acc[si, j, 0]
-                ay = acc[si, j, 1]
-                az = acc[si, j, 2]
-                na = math.sqrt(ax * ax + ay * ay + az * az)
-                if na > 0.0 and na == na:
-                    ax /= na
-                    ay /= na
-                    az /= na
-                    # gravity residual f_g = R(q)ᵀ [0,0,1] − â   (eq. 25)
-                    fg0 = 2.0 * (x * z - w * y) - ax
-                    fg1 = 2.0 * (w * x + y * z) - ay
-                    fg2 = 1.0 - 2.0 * (x * x + y * y) - az
-                    # J_gᵀ f_g   (eq. 26)
-                    sw = -2.0 * y * fg0 + 2.0 * x * fg1
-                    sx = 2.0 * z * fg0 + 2.0 * w * fg1 - 4.0 * x * fg2
-                    sy = -2.0 * w * fg0 + 2.0 * z * fg1 - 4.0 * y * fg2
-                    sz = 2.0 * x * fg0 + 2.0 * y * fg1
-                    r2 = fg0 * fg0 + fg1 * fg1 + fg2 * fg2
-                    mx = mag[si, j, 0]
-                    my = mag[si, j, 1]
-                    mz = mag[si, j, 2]
-                    nm = math.sqrt(mx * mx + my * my + mz * mz)
-                    if nm > 0.0 and nm == nm:
-                        mx /= nm
-                        my /= nm
-                        mz /= nm
-                        # flux in the earth frame h = R(q) m̂, reference b = [‖h_xy‖, 0, h_z] (eqs. 45-46)
-                        hx = (1.0 - 2.0 * (y * y + z * z)) * mx + 2.0 * (x * y - w * z) * my + 2.0 * (x * z + w * y) * mz
-                        hy = 2.0 * (x * y + w * z) * mx + (1.0 - 2.0 * (x * x + z * z)) * my + 2.0 * (y * z - w * x) * mz
-                        hz = 2.0 * (x * z - w * y) * mx + 2.0 * (y * z + w * x) * my + (1.0 - 2.0 * (x * x + y * y)) * mz
-                        bx = math.sqrt(hx * hx + hy * hy) * flux_scale
-                        bz = hz * flux_scale
-                        # flux residual f_b = R(q)ᵀ b − m̂   (eq. 29)
-                        fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
-                        fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
-                        fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
-                        # J_bᵀ f_b   (eq. 30)
-                        sw += -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
-                        sx += 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
-                        sy += (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
-                        sz += (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
-                        r2 += fb0 * fb0 + fb1 * fb1 + fb2 * fb2
-                    ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
-                    res = math.sqrt(r2)
-                    if ns > 0.0:
-                        sw /= ns
-                        sx /= ns
-                        sy /= ns
-                        sz /= ns
-                        if i < n_startup:
-                            gain = beta_startup
-                        else:
-                            gain = beta
-                            if zeta > 0.0:
-                                # ω_ε = 2 q* ⊗ ŝ ; ω_b += ζ ω_ε Δt   (report eqs. 47-48)
-                                ex = 2.0 * (w * sx - x * sw - y * sz + z * sy)
-                                ey = 2.0 * (w * sy + x * sz - y * sw - z * sx)
-                                ez = 2.0 * (w * sz - x * sy + y * sx - z * sw)
-                                bgx += zeta * ex * dta
-                                bgy += zeta * ey * dta
-                                bgz += zeta * ez * dta
-                    else:
-                        sw = 0.0
-                        sx = 0.0
-                        sy = 0.0
-                        sz = 0.0
-            gx = gyr[si, i, 0] - bgx
-            gy = gyr[si, i, 1] - bgy
-            gz = gyr[si, i, 2] - bgz
-            # q̇ = ½ q ⊗ [0, ω_c] − β ŝ   (eqs. 42-43)
-            hdt = 0.5 * dt
-            gdt = gain * dta
-            nw = w + hdt * (-x * gx - y * gy - z * gz) - gdt * sw
-            nx = x + hdt * (w * gx + y * gz - z * gy) - gdt * sx
-            ny = y + hdt * (w * gy - x * gz + z * gx) - gdt * sy
-            nz = z + hdt * (w * gz + x * gy - y * gx) - gdt * sz
-            nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-            w = nw / nq
-            x = nx / nq
-            y = ny / nq
-            z = nz / nq
-            out_q[si, i, 0] = w
-            out_q[si, i, 1] = x
-            out_q[si, i, 2] = y
-            out_q[si, i, 3] = z
-            out_b[si, i, 0] = bgx
-            out_b[si, i, 1] = bgy
-            out_b[si, i, 2] = bgz
-            out_r[si, i] = res
+    n_sensors = gyr.shape[0]
+    c = (k, dt, beta, zeta, beta_startup, n_startup, flux_scale)
+    s = 0
+    while n_sensors - s >= 4:
+        _lanes4(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
+        s += 4
+    if n_sensors - s >= 2:
+        _lanes2(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
+        s += 2
+    if n_sensors - s == 1:
+        _lanes1(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
+
+
+@njit(cache=True, nogil=True)
+def _lanes4(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+    n = gyr.shape[1]
+    a = _start(q0, s)
+    b = _start(q0, s + 1)
+    d = _start(q0, s + 2)
+    e = _start(q0, s + 3)
+    for i in range(n):
+        a = _step(a, gyr, acc, mag, s, i, c)
+        b = _step(b, gyr, acc, mag, s + 1, i, c)
+        d = _step(d, gyr, acc, mag, s + 2, i, c)
+        e = _step(e, gyr, acc, mag, s + 3, i, c)
+        _store(a, s, i, out_q, out_b, out_r)
+        _store(b, s + 1, i, out_q, out_b, out_r)
+        _store(d, s + 2, i, out_q, out_b, out_r)
+        _store(e, s + 3, i, out_q, out_b, out_r)
+
+
+@njit(cache=True, nogil=True)
+def _lanes2(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+    n = gyr.shape[1]
+    a = _start(q0, s)
+    b = _start(q0, s + 1)
+    for i in range(n):
+        a = _step(a, gyr, acc, mag, s, i, c)
+        b = _step(b, gyr, acc, mag, s + 1, i, c)
+        _store(a, s, i, out_q, out_b, out_r)
+        _store(b, s + 1, i, out_q, out_b, out_r)
+
+
+@njit(cache=True, nogil=True)
+def _lanes1(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+    n = gyr.shape[1]
+    a = _start(q0, s)
+    for i in range(n):
+        a = _step(a, gyr, acc, mag, s, i, c)
+        _store(a, s, i, out_q, out_b, out_r)
+
+
+@njit(cache=True, inline="always")
+def _start(q0, si):  # pragma: no cover - compiled
+    """The state ``(w, x, y, z, ω_bx, ω_by, ω_bz, ‖f‖)`` before the first sample."""
+    return (q0[si, 0], q0[si, 1], q0[si, 2], q0[si, 3], 0.0, 0.0, 0.0, np.nan)
+
+
+@njit(cache=True, inline="always")
+def _store(st, si, i, out_q, out_b, out_r):  # pragma: no cover - compiled
+    out_q[si, 0, i] = st[0]
+    out_q[si, 1, i] = st[1]
+    out_q[si, 2, i] = st[2]
+    out_q[si, 3, i] = st[3]
+    out_b[si, i, 0] = st[4]
+    out_b[si, i, 1] = st[5]
+    out_b[si, i, 2] = st[6]
+    out_r[si, i] = st[7]
+
+
+@njit(cache=True, inline="always")
+def _step(st, gyr, acc, mag, si, i, c):  # pragma: no cover - compiled
+    """Sensor ``si``'s state after gyro sample ``i`` (with the correction when a new acc/mag
+    sample arrives there)."""
+    k, dt, beta, zeta, beta_startup, n_startup, flux_scale = c
+    j = i // k
+    if i - j * k == 0 and j < acc.shape[1]:
+        return _update(st[0], st[1], st[2], st[3], st[4], st[5], st[6],
+                       gyr[si, i, 0], gyr[si, i, 1], gyr[si, i, 2],
+                       acc[si, j, 0], acc[si, j, 1], acc[si, j, 2], mag[si, j, 0], mag[si, j, 1], mag[si, j, 2],
+                       True, i < n_startup, k * dt, dt, beta, zeta, beta_startup, flux_scale)
+    return _update(st[0], st[1], st[2], st[3], st[4], st[5], st[6],
+                   gyr[si, i, 0], gyr[si, i, 1], gyr[si, i, 2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                   False, i < n_startup, k * dt, dt, beta, zeta, beta_startup, flux_scale)
+
+
+@njit(cache=True, inline="always")
+def _update(w, x, y, z, bgx, bgy, bgz, gx, gy, gz, ax, ay, az, mx, my, mz, correct, startup,
+            dta, dt, beta, zeta, beta_startup, flux_scale):  # pragma: no cover - compiled
+    """One gyro step on scalars: the equations of the module docstring."""
+    sw = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    res = np.nan
+    gain = 0.0
+    if correct:
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        if na > 0.0 and na == na:
+            ax /= na
+            ay /= na
+            az /= na
+            # gravity residual f_g = R(q)ᵀ [0,0,1] − â   (eq. 25)
+            fg0 = 2.0 * (x * z - w * y) - ax
+            fg1 = 2.0 * (w * x + y * z) - ay
+            fg2 = 1.0 - 2.0 * (x * x + y * y) - az
+            # J_gᵀ f_g   (eq. 26)
+            sw = -2.0 * y * fg0 + 2.0 * x * fg1
+            sx = 2.0 * z * fg0 + 2.0 * w * fg1 - 4.0 * x * fg2
+            sy = -2.0 * w * fg0 + 2.0 * z * fg1 - 4.0 * y * fg2
+            sz = 2.0 * x * fg0 + 2.0 * y * fg1
+            r2 = fg0 * fg0 + fg1 * fg1 + fg2 * fg2
+            nm = math.sqrt(mx * mx + my * my + mz * mz)
+            if nm > 0.0 and nm == nm:
+                mx /= nm
+                my /= nm
+                mz /= nm
+                # flux in the earth frame h = R(q) m̂, reference b = [‖h_xy‖, 0, h_z] (eqs. 45-46)
+                hx = (1.0 - 2.0 * (y * y + z * z)) * mx + 2.0 * (x * y - w * z) * my + 2.0 * (x * z + w * y) * mz
+                hy = 2.0 * (x * y + w * z) * mx + (1.0 - 2.0 * (x * x + z * z)) * my + 2.0 * (y * z - w * x) * mz
+                hz = 2.0 * (x * z - w * y) * mx + 2.0 * (y * z + w * x) * my + (1.0 - 2.0 * (x * x + y * y)) * mz
+                bx = math.sqrt(hx * hx + hy * hy) * flux_scale
+                bz = hz * flux_scale
+                # flux residual f_b = R(q)ᵀ b − m̂   (eq. 29)
+                fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
+                fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
+                fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
+                # J_bᵀ f_b   (eq. 30)
+                sw += -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
+                sx += 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
+                sy += (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
+                sz += (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
+                r2 += fb0 * fb0 + fb1 * fb1 + fb2 * fb2
+            ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
+            res = math.sqrt(r2)
+            if ns > 0.0:
+                sw /= ns
+                sx /= ns
+                sy /= ns
+                sz /= ns
+                if startup:
+                    gain = beta_startup
+                else:
+                    gain = beta
+                    if zeta > 0.0:
+                        # ω_ε = 2 q* ⊗ ŝ ; ω_b += ζ ω_ε Δt   (report eqs. 47-48)
+                        ex = 2.0 * (w * sx - x * sw - y * sz + z * sy)
+                        ey = 2.0 * (w * sy + x * sz - y * sw - z * sx)
+                        ez = 2.0 * (w * sz - x * sy + y * sx - z * sw)
+                        bgx += zeta * ex * dta
+                        bgy += zeta * ey * dta
+                        bgz += zeta * ez * dta
+            else:
+                sw = 0.0
+                sx = 0.0
+                sy = 0.0
+                sz = 0.0
+    gx -= bgx
+    gy -= bgy
+    gz -= bgz
+    # q̇ = ½ q ⊗ [0, ω_c] − β ŝ   (eqs. 42-43)
+    hdt = 0.5 * dt
+    gdt = gain * dta
+    nw = w + hdt * (-x * gx - y * gy - z * gz) - gdt * sw
+    nx = x + hdt * (w * gx + y * gz - z * gy) - gdt * sx
+    ny = y + hdt * (w * gy - x * gz + z * gx) - gdt * sy
+    nz = z + hdt * (w * gz + x * gy - y * gx) - gdt * sz
+    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    return (nw / nq, nx / nq, ny / nq, nz / nq, bgx, bgy, bgz, res)

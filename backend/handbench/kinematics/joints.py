@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from handbench.kinematics._atan2 import atan2
 from handbench.kinematics.quaternion import quat_to_matrix
 
 __all__ = ["flexion_abduction", "JOINT_CHAIN"]
@@ -51,31 +52,58 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     return flex.reshape(shape), abd.reshape(shape) if abduction else None
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _flex_abd(qp, rest, qd, flex, abd):  # pragma: no cover - compiled
     with_abd = abd.shape[0] > 0
-    rw, rx, ry, rz = rest[0], rest[1], rest[2], rest[3]
     for i in range(qp.shape[0]):
-        # p = q_prox ⊗ rest
-        aw, ax, ay, az = qp[i, 0], qp[i, 1], qp[i, 2], qp[i, 3]
-        pw = aw * rw - ax * rx - ay * ry - az * rz
-        px = aw * rx + ax * rw + ay * rz - az * ry
-        py = aw * ry - ax * rz + ay * rw + az * rx
-        pz = aw * rz + ax * ry - ay * rx + az * rw
-        # q_rel = p* ⊗ q_dist
-        bw, bx, by, bz = qd[i, 0], qd[i, 1], qd[i, 2], qd[i, 3]
-        w = pw * bw + px * bx + py * by + pz * bz
-        x = pw * bx - px * bw - py * bz + pz * by
-        y = pw * by + px * bz - py * bw - pz * bx
-        z = pw * bz - px * by + py * bx - pz * bw
-        # the four entries of R(q_rel) the decomposition R_x(abd) R_z(flex) needs
-        r00 = 1.0 - 2.0 * (y * y + z * z)
-        r01 = 2.0 * (x * y - w * z)
-        flex[i] = math.atan2(-r01, r00)
+        f, a = _decompose(qp[i, 0], qp[i, 1], qp[i, 2], qp[i, 3], rest[0], rest[1], rest[2], rest[3],
+                          qd[i, 0], qd[i, 1], qd[i, 2], qd[i, 3])
+        flex[i] = f
         if with_abd:
-            r12 = 2.0 * (y * z - w * x)
-            r22 = 1.0 - 2.0 * (x * x + y * y)
-            abd[i] = math.atan2(-r12, r22)
+            abd[i] = a
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _decompose(aw, ax, ay, az, rw, rx, ry, rz, bw, bx, by, bz):  # pragma: no cover - compiled
+    """Flexion and abduction of ``(q_prox ⊗ rest)* ⊗ q_dist`` (the module docstring's formulas)."""
+    # p = q_prox ⊗ rest
+    pw = aw * rw - ax * rx - ay * ry - az * rz
+    px = aw * rx + ax * rw + ay * rz - az * ry
+    py = aw * ry - ax * rz + ay * rw + az * rx
+    pz = aw * rz + ax * ry - ay * rx + az * rw
+    # q_rel = p* ⊗ q_dist
+    w = pw * bw + px * bx + py * by + pz * bz
+    x = pw * bx - px * bw - py * bz + pz * by
+    y = pw * by + px * bz - py * bw - pz * bx
+    z = pw * bz - px * by + py * bx - pz * bw
+    # the four entries of R(q_rel) the decomposition R_x(abd) R_z(flex) needs
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r01 = 2.0 * (x * y - w * z)
+    r12 = 2.0 * (y * z - w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    return atan2(-r01, r00), atan2(-r12, r22)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
+    """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``.
+    ``qs`` is component-major ``(S, 4, N)`` and ``out`` DoF-major, so every load and store in the
+    inner loop has unit stride and the loop vectorises."""
+    for k in range(prox.shape[0]):
+        a = qs[prox[k]]
+        b = qs[dist[k]]
+        rw, rx, ry, rz = rest[k, 0], rest[k, 1], rest[k, 2], rest[k, 3]
+        fo = out[flex_row[k]]
+        if abd_row[k] >= 0:
+            ao = out[abd_row[k]]
+            for i in range(qs.shape[2]):
+                f, ab = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
+                fo[i] = f
+                ao[i] = ab
+        else:
+            for i in range(qs.shape[2]):
+                f, _ = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
+                fo[i] = f
 
 
 def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, references) -> np.ndarray:
@@ -137,24 +165,36 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
     if method not in ("anatomical", "paper"):
         raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
     idx = {s: i for i, s in enumerate(sensors)}
+    if method == "anatomical":
+        # each segment pair once (MCP flexion and abduction share one), in one compiled pass
+        pairs: dict[tuple[str, str], list[int]] = {}
+        for j, name in enumerate(joint_names):
+            prox, dist = JOINT_CHAIN[name]
+            if prox in idx and dist in idx:
+                rows = pairs.setdefault((prox, dist), [-1, -1])
+                rows[1 if name.endswith("_abd") else 0] = j
+        n_j = len(joint_names)
+        # DoF-major, returned transposed; a pair asked only for its abduction writes its flexion
+        # into the spare last row
+        out = np.full((n_j + 1, q.shape[1]), np.nan)
+        if pairs:
+            one = np.array([1.0, 0.0, 0.0, 0.0])
+            _joint_angles(np.ascontiguousarray(np.asarray(q, dtype=np.float64).transpose(0, 2, 1)),  # no copy if q is a view of (S, 4, N)
+                          np.array([idx[p] for p, _ in pairs], dtype=np.int64),
+                          np.array([idx[d] for _, d in pairs], dtype=np.int64),
+                          np.array([np.asarray((rest or {}).get(d, one), dtype=np.float64).reshape(4) for _, d in pairs]),
+                          np.array([r[0] if r[0] >= 0 else n_j for r in pairs.values()], dtype=np.int64),
+                          np.array([r[1] for r in pairs.values()], dtype=np.int64), out)
+        return out[:n_j].T
     out = np.full((q.shape[1], len(joint_names)), np.nan)
-    pairs: dict[tuple[str, str], tuple] = {}  # each segment pair once (MCP flexion and abduction share one)
     roll: dict[str, np.ndarray] = {}
     for j, name in enumerate(joint_names):
         prox, dist = JOINT_CHAIN[name]
-        if prox not in idx or dist not in idx:
+        if prox not in idx or dist not in idx or name.endswith("_abd"):
             continue
-        if method == "anatomical":
-            if (prox, dist) not in pairs:
-                with_abd = any(JOINT_CHAIN[n] == (prox, dist) and n.endswith("_abd") for n in joint_names)
-                pairs[prox, dist] = flexion_abduction(q[idx[prox]], q[idx[dist]], (rest or {}).get(dist),
-                                                      abduction=with_abd)
-            flex, abd = pairs[prox, dist]
-            out[:, j] = abd if name.endswith("_abd") else flex
-        elif not name.endswith("_abd"):
-            for s in (prox, dist):
-                if s not in roll:
-                    roll[s] = paper_roll(q[idx[s]])
-            d = roll[dist] - roll[prox]
-            out[:, j] = (d + np.pi) % (2 * np.pi) - np.pi
+        for s in (prox, dist):
+            if s not in roll:
+                roll[s] = paper_roll(q[idx[s]])
+        d = roll[dist] - roll[prox]
+        out[:, j] = (d + np.pi) % (2 * np.pi) - np.pi
     return out

@@ -24,8 +24,12 @@ def phase_means(t: np.ndarray, x: np.ndarray, phases: list[tuple[float, float]],
     """Mean of ``x`` (N, D) over each ``(start, end)`` phase, ``trim_s`` cut from both ends
     (transitions); ``(P, D)``, NaN where a phase has no finite sample."""
     out = np.full((len(phases), x.shape[1]), np.nan)
+    ordered = bool(np.all(t[1:] >= t[:-1]))  # time series are: then each phase is one slice
     for i, (a, b) in enumerate(phases):
-        seg = x[(t >= a + trim_s) & (t <= b - trim_s)]
+        if ordered:
+            seg = x[np.searchsorted(t, a + trim_s, side="left"):np.searchsorted(t, b - trim_s, side="right")]
+        else:
+            seg = x[(t >= a + trim_s) & (t <= b - trim_s)]
         ok = np.isfinite(seg)
         n = ok.sum(axis=0)
         out[i] = np.where(n > 0, np.where(ok, seg, 0.0).sum(axis=0) / np.maximum(n, 1), np.nan)
