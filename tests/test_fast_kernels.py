@@ -120,3 +120,25 @@ def test_phase_means_on_slices_equal_the_masked_mean():
                 assert np.isnan(got[i, d])
     perm = rng.permutation(2000)  # unordered times take the masked path: same answer
     np.testing.assert_allclose(phase_means(t[perm], x[perm], phases), got, rtol=1e-13, equal_nan=True)
+
+
+@pytest.mark.parametrize("name", ["madgwick", "gncf", "ekf", "vqf"])
+def test_prepared_inputs_run_as_the_arrays_do(name):
+    from handbench.filters import run_filter
+    from handbench.filters._common import prepare_inputs
+
+    rng = np.random.default_rng(1)
+    gyr = rng.normal(0, 0.2, (3, 400, 3))
+    acc = rng.normal(0, 0.2, (3, 200, 3)) + [0.0, 0.0, 9.81]
+    mag = rng.normal(0, 1.0, (3, 200, 3)) + [20.0, 0.0, -40.0]
+    q0 = quat_normalize(rng.normal(size=(3, 4)))
+    direct = run_filter(name, gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, q0=q0)
+    prepared = prepare_inputs(gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, q0=q0)
+    again = run_filter(name, prepared, None, None, rate_hz=200.0, acc_rate_hz=100.0)
+    np.testing.assert_array_equal(again.quat_wxyz, direct.quat_wxyz)
+    part = run_filter(name, prepared.sensors(slice(1, 3)), None, None, rate_hz=200.0, acc_rate_hz=100.0)
+    np.testing.assert_array_equal(part.quat_wxyz, direct.quat_wxyz[1:3])
+    with pytest.raises(ValueError, match="prepared inputs are at 200.0 Hz"):
+        run_filter(name, prepared, None, None, rate_hz=100.0, acc_rate_hz=100.0)
+    with pytest.raises(ValueError, match="must be None"):
+        run_filter(name, prepared, acc, None, rate_hz=200.0, acc_rate_hz=100.0)

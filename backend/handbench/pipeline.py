@@ -153,6 +153,7 @@ class Evaluator:
         self._offset: dict = {}
         self._baseline = None
         self._grids: dict = {}
+        self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
 
     # ---- cached steps -------------------------------------------------------------------
@@ -173,22 +174,30 @@ class Evaluator:
 
         import numpy as np
 
+        from handbench.filters._common import prepare_inputs
         from handbench.kinematics.joints import aligned_initial_orientations, heading_references
 
         key = (filter_name, params, rec_id)
         if key not in self._orient:
             g = self.glove(rec_id)
             fn = FILTERS[filter_name][1]
-            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], heading_references(g.sensors, g.has_mag))
+            if rec_id not in self._inputs:  # checked once per recording, run at every gain
+                q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0],
+                                                  heading_references(g.sensors, g.has_mag))
+                self._inputs[rec_id] = prepare_inputs(g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=g.gyr_rate_hz,
+                                                      acc_rate_hz=g.acc_rate_hz, q0=q0)
+            inputs = self._inputs[rec_id]
             if filter_name not in _COMPILED:
-                fn(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
-                   acc_rate_hz=g.acc_rate_hz, params=params, q0=q0)  # compile (or load) outside the timing
+                short = prepare_inputs(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
+                                       acc_rate_hz=g.acc_rate_hz, q0=inputs.q0)
+                fn(short, None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
+                   params=params)  # compile (or load) outside the timing
                 _COMPILED.add(filter_name)
 
             def run(sel=slice(None)):
                 t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
-                out = fn(g.gyr_rad_s[sel], g.acc_m_s2[sel], g.mag_uT[sel], rate_hz=g.gyr_rate_hz,
-                         acc_rate_hz=g.acc_rate_hz, params=params, q0=q0[sel])
+                out = fn(inputs.sensors(sel), None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
+                         params=params)
                 return out.quat_wxyz, time.thread_time() - t0
 
             if not pooled:

@@ -75,6 +75,10 @@ class Prepared:
     def finish(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
         return tuple(a[0] if self.squeeze else a for a in arrays)
 
+    def sensors(self, sel: slice) -> "Prepared":
+        """The same inputs for a range of sensors (views: nothing is copied or checked again)."""
+        return dataclasses.replace(self, gyr=self.gyr[sel], acc=self.acc[sel], mag=self.mag[sel], q0=self.q0[sel])
+
 
 def check_gain(name: str, value: float, *, low: float = 0.0, high: float = math.inf,
                low_open: bool = False, high_open: bool = False) -> None:
@@ -101,7 +105,18 @@ def _as_3d(name: str, a: np.ndarray | None, width: int) -> np.ndarray:
 
 def prepare_inputs(gyr, acc, mag, *, rate_hz: float, acc_rate_hz: float | None,
                    q0: np.ndarray | None) -> Prepared:
-    """Validate and lay out filter inputs (see the module docstring for the rules)."""
+    """Validate and lay out filter inputs (see the module docstring for the rules).
+
+    ``gyr`` may instead be a :class:`Prepared` (``acc`` and ``mag`` then None, same rates): inputs
+    checked once and run many times — the live-tuning path runs one recording at many gains."""
+    if isinstance(gyr, Prepared):
+        if acc is not None or mag is not None or q0 is not None:
+            raise ValueError("with prepared inputs, acc, mag and q0 must be None (they are in it)")
+        ratio = rate_hz / (acc_rate_hz or rate_hz)
+        if abs(gyr.dt * rate_hz - 1.0) > 1e-12 or abs(ratio - gyr.k) > 1e-9 * ratio:
+            raise ValueError(f"prepared inputs are at {1.0 / gyr.dt} Hz with {gyr.k} gyro samples per "
+                             f"acc/mag sample, not {rate_hz} Hz / {acc_rate_hz} Hz")
+        return gyr
     check_gain("rate_hz", rate_hz, low=0.0, low_open=True)
     if acc_rate_hz is None:
         acc_rate_hz = rate_hz

@@ -88,7 +88,8 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
     Parameters
     ----------
     gyr:
-        Angular rate in rad/s, ``(N, 3)`` or ``(S, N, 3)`` at ``rate_hz``.
+        Angular rate in rad/s, ``(N, 3)`` or ``(S, N, 3)`` at ``rate_hz`` — or inputs checked
+        once by :func:`handbench.filters._common.prepare_inputs` (``acc``, ``mag``, ``q0`` None).
     acc:
         Specific force in m/s² (any scale works: it is normalised), ``(M, 3)`` or ``(S, M, 3)`` at
         ``acc_rate_hz`` (default ``rate_hz``); NaN rows skip a correction.
