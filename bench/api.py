@@ -51,6 +51,22 @@ def server_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def filter_alone_s(root: Path, rec: str) -> float:
+    """Fastest of 7 Madgwick runs (18 sensors, one thread) on a recording: this machine's speed
+    today, the yardstick for the service's cost per call."""
+    from handbench.filters import make_params
+    from handbench.pipeline import Evaluator
+
+    ev = Evaluator(root)
+    ev.orientations("madgwick", make_params("madgwick", {"beta": 0.5}), rec)  # compile, calibrate, check inputs
+    best = float("inf")
+    for i in range(7):
+        t0 = time.perf_counter()
+        ev.orientations("madgwick", make_params("madgwick", {"beta": 0.01 + 0.01 * i}), rec)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def zip_of(folder: Path) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
@@ -67,6 +83,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         # a ≈ 100 s recording: the full protocol's repeatability_flat (≈ 125 s)
         root = write_subject(Path(tmp) / "sim", 0, 7, "full")
+        filter_s = filter_alone_s(root, "repeatability_flat")
         port = free_port()
         env = {**os.environ, "HANDBENCH_IMPORT_SAMPLE": "0"}
         server = subprocess.Popen([sys.executable, "-m", "handbench.cli", "serve", "--port", str(port),
@@ -102,7 +119,8 @@ def main() -> None:
         cpu_per_call = (server_cpu_s(server.pid) - cpu0) / 20
         print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms, "
               f"server CPU {1000 * cpu_per_call:.1f} ms per call (10 clients on {os.cpu_count()} cores wait "
-              f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms)")
+              f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms); the filter alone, in this process: "
+              f"{1000 * filter_s:.1f} ms, so a call costs {cpu_per_call / filter_s:.2f}× the filter")
         with ThreadPoolExecutor(max_workers=10) as ex:
             lat = sorted(ex.map(one, range(100, 100 + args.requests)))
         p95 = lat[int(0.95 * (len(lat) - 1))]

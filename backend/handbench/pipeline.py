@@ -457,6 +457,7 @@ class Evaluator:
                 optical["optical_deg"] = np.degrees(np.column_stack(
                     [np.interp(t, t_o, opt[:, j], left=np.nan, right=np.nan) for j in range(opt.shape[1])]))
                 optical["vicon_offset_s"], optical["vicon_drift"] = self.clock(rec_id)
+                optical["optical_deg"].flags.writeable = False  # shared by every traces() document
             self._grids[key] = (t, lo, w, optical)
         return self._grids[key]
 

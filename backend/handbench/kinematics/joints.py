@@ -13,8 +13,6 @@ evaluation pipeline for that variant.)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -39,8 +37,8 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     """Flexion and abduction (rad) of the joint between two segments, shapes ``(..., 4)`` → ``(...)``.
 
     ``rest`` (4,), if given, is the distal segment's rest rotation in the proximal frame: the
-    relative rotation is then ``(q_prox ⊗ rest)* ⊗ q_dist``.  ``abduction=False`` skips the
-    abduction (None is returned for it): one ``atan2`` per sample instead of two."""
+    relative rotation is then ``(q_prox ⊗ rest)* ⊗ q_dist``.  ``abduction=False`` returns
+    None for the abduction.  (The evaluation takes all pairs at once: :func:`imu_joint_angles`.)"""
     qp, qd = np.broadcast_arrays(np.asarray(q_prox, dtype=np.float64), np.asarray(q_dist, dtype=np.float64))
     shape = qp.shape[:-1]
     qp = np.ascontiguousarray(qp.reshape(-1, 4))
