@@ -246,3 +246,21 @@ def test_traces_are_the_linear_interpolation_of_the_angles(evaluated):
                                                                               right=np.nan)), atol=1e-12)
     tuned = ev.tune("madgwick", {}, rec)
     assert tuned["metrics"]["pointing_rmse_deg"] == before["algorithms"]["madgwick"]["metrics"]["pointing_rmse_deg"]
+
+
+def test_concurrent_tune_calls_give_the_sequential_answers(evaluated):
+    """Requests tune one evaluator from many threads while the bounded cache evicts: every call
+    returns, and with the numbers a call made alone gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from handbench.pipeline import _TUNE_KEEP
+
+    ev, _ = evaluated
+    rec = "circular_pointing"
+    gains = [0.02 + 0.003 * i for i in range(3 * _TUNE_KEEP)]
+    with ThreadPoolExecutor(max_workers=6) as ex:
+        got = list(ex.map(lambda b: ev.tune("madgwick", {"beta": b}, rec)["metrics"]["pointing_rmse_per_trial_deg"],
+                          gains))
+    for b, per_trial in zip(gains[::5], got[::5]):
+        ev.forget("madgwick", make_params("madgwick", {"beta": b}), rec)
+        assert ev.tune("madgwick", {"beta": b}, rec)["metrics"]["pointing_rmse_per_trial_deg"] == per_trial

@@ -155,6 +155,7 @@ class Evaluator:
         self._grids: dict = {}
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
+        self._tuned_lock = threading.Lock()
 
     # ---- cached steps -------------------------------------------------------------------
     def glove(self, rec_id: str):
@@ -178,7 +179,8 @@ class Evaluator:
         from handbench.kinematics.joints import aligned_initial_orientations, heading_references
 
         key = (filter_name, params, rec_id)
-        if key not in self._orient:
+        found = self._orient.get(key)  # one read: another thread may evict the entry meanwhile
+        if found is None:
             g = self.glove(rec_id)
             fn = FILTERS[filter_name][1]
             if rec_id not in self._inputs:  # checked once per recording, run at every gain
@@ -201,7 +203,7 @@ class Evaluator:
                 return out.quat_wxyz, time.thread_time() - t0
 
             if not pooled:
-                self._orient[key] = run()
+                found = run()
             else:
                 with _IN_FLIGHT_LOCK:
                     alone = _IN_FLIGHT[0] == 0
@@ -212,13 +214,14 @@ class Evaluator:
                         parts = list(_pool().map(run, [slice(0, n // 2), slice(n // 2, n)]))
                         # joined component-major: a filter giving a view of (S, 4, N) is copied, not transposed
                         q = np.concatenate([p[0].transpose(0, 2, 1) for p in parts]).transpose(0, 2, 1)
-                        self._orient[key] = (q, sum(p[1] for p in parts))
+                        found = (q, sum(p[1] for p in parts))
                     else:
-                        self._orient[key] = _pool().submit(run).result()
+                        found = _pool().submit(run).result()
                 finally:
                     with _IN_FLIGHT_LOCK:
                         _IN_FLIGHT[0] -= 1
-        return self._orient[key]
+            self._orient[key] = found
+        return found
 
     def prefetch(self, jobs) -> None:
         """Run ``(filter, params, recording)`` orientation jobs on two threads (the compiled
@@ -235,13 +238,15 @@ class Evaluator:
         from handbench.kinematics.joints import imu_joint_angles
 
         key = (filter_name, params, rec_id)
-        if key not in self._angles:
+        found = self._angles.get(key)
+        if found is None:
             q, _ = self.orientations(filter_name, params, rec_id)
             m = self.model
             rest = {s: m.segment_rest[m.sensor_segment[i]] for i, s in enumerate(m.sensor_names)
                     if abs(m.segment_rest[m.sensor_segment[i]][0]) < 1.0 - 1e-12}
-            self._angles[key] = imu_joint_angles(q, self.glove(rec_id).sensors, m.joint_names, self.method, rest)
-        return self._angles[key]
+            found = imu_joint_angles(q, self.glove(rec_id).sensors, m.joint_names, self.method, rest)
+            self._angles[key] = found
+        return found
 
     def optical(self, rec_id: str):
         """``(t_vicon_s, angles (F, 16) raw, visible (F, 16) bool)`` with the paper's preprocessing."""
@@ -405,13 +410,14 @@ class Evaluator:
         out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
                "traces": self.traces(filter_name, params, rec_id)}
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
-        self._tuned[key] = None
-        self._tuned.move_to_end(key)
-        while len(self._tuned) > _TUNE_KEEP:
-            old, _ = self._tuned.popitem(last=False)
-            if old[1] != make_params(old[0]):  # the paper's gains stay: evaluate() uses them
-                self._orient.pop(old, None)
-                self._angles.pop(old, None)
+        with self._tuned_lock:  # tune calls run side by side (one thread per request)
+            self._tuned[key] = None
+            self._tuned.move_to_end(key)
+            while len(self._tuned) > _TUNE_KEEP:
+                old, _ = self._tuned.popitem(last=False)
+                if old[1] != make_params(old[0]):  # the paper's gains stay: evaluate() uses them
+                    self._orient.pop(old, None)
+                    self._angles.pop(old, None)
         return out
 
     def forget(self, filter_name: str, params, rec_id: str) -> None:
