@@ -106,25 +106,32 @@ def main() -> None:
             dur = next(r["duration_s"] for r in c.get(f"/api/sessions/{sid_full}").json()["recordings"] if r["id"] == rec)
             c.post(f"/api/sessions/{sid_full}/tune", json={"filter": "madgwick", "params": {"beta": 0.05}, "recording": rec})
 
-        def one(i):  # every request has gains of its own: no answer comes from the cache
+        def one(cc: httpx.Client, i: int) -> float:  # request i has gains of its own: none is cached
+            t = time.perf_counter()
+            r = cc.post(f"/api/sessions/{sid_full}/tune",
+                        json={"filter": "madgwick", "params": {"beta": 0.02 + 1e-4 * i}, "recording": rec})
+            r.raise_for_status()
+            return time.perf_counter() - t
+
+        def client(first: int, count: int) -> list[float]:
+            """One dashboard: its own keep-alive connection (as a browser keeps), one request after
+            the other, requests ``first …``."""
             with httpx.Client(base_url=base, timeout=60) as cc:
-                t = time.perf_counter()
-                r = cc.post(f"/api/sessions/{sid_full}/tune",
-                            json={"filter": "madgwick", "params": {"beta": 0.02 + 0.001 * i}, "recording": rec})
-                r.raise_for_status()
-                return time.perf_counter() - t
+                return [one(cc, first + i) for i in range(count)]
 
         cpu0 = server_cpu_s(server.pid)
-        alone = sorted(one(i) for i in range(20))
+        alone = sorted(client(0, 20))
         cpu_per_call = (server_cpu_s(server.pid) - cpu0) / 20
         print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms, "
               f"server CPU {1000 * cpu_per_call:.1f} ms per call (10 clients on {os.cpu_count()} cores wait "
               f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms); the filter alone, in this process: "
               f"{1000 * filter_s:.1f} ms, so a call costs {cpu_per_call / filter_s:.2f}× the filter")
         with ThreadPoolExecutor(max_workers=10) as ex:
-            lat = sorted(ex.map(one, range(100, 100 + args.requests)))
+            per_client = -(-args.requests // 10)
+            lat = sorted(x for xs in ex.map(client, [20 + k * per_client for k in range(10)], [per_client] * 10)
+                         for x in xs)
         p95 = lat[int(0.95 * (len(lat) - 1))]
-        print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {args.requests} requests from 10 concurrent "
+        print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {len(lat)} requests from 10 concurrent "
               f"clients: median {1000 * statistics.median(lat):.0f} ms, p95 {1000 * p95:.0f} ms   "
               f"target p95 < 150 ms: {'met' if p95 < 0.15 else 'NOT met'}")
         server.terminate()
