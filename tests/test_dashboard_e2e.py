@@ -170,3 +170,46 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     assert page.get_by_role("button", name="Create study (0 chosen)").is_disabled()
     page.screenshot(path=str(ARTIFACTS / "study.png"), full_page=True)
     assert errors == []
+
+
+def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
+    """Three simulated subjects: choose them on the study page, create the study, see Table II,
+    optimise the gains from the page and see the numbers the API gives."""
+    from handbench.simulate.session import simulate_study
+
+    paths = simulate_study(tmp_path / "sim", 3, 41, "short", workers=2)
+    ids = []
+    for p in paths:
+        r = httpx.post(f"{service}/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")},
+                       timeout=120)
+        assert r.status_code == 201, r.text
+        ids.append(r.json()["id"])
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(service + "/")
+    page.get_by_role("link", name="Study").click()
+    for sid in ids:
+        page.locator("label.check", has_text=sid).locator("input").check()
+    page.get_by_role("button", name="Create study (3 chosen)").click()
+    page.get_by_test_id("study-table").wait_for(timeout=240_000)
+    study = httpx.get(f"{service}/api/studies").json()[-1]
+    stats = httpx.get(f"{service}/api/studies/{study['id']}/statistics").json()
+    assert stats["subjects"] == ["S01", "S02", "S03"]
+    rows = page.get_by_test_id("study-table").locator("tbody tr")
+    assert rows.count() == len(stats["table_ii"])
+    for i, r in enumerate(stats["table_ii"]):  # the page shows the API's mean ± SD, row by row
+        assert rows.nth(i).locator("td.num").all_inner_texts() == r["cells"]
+
+    page.get_by_role("button", name="Optimise gains").click()
+    page.get_by_test_id("optimise-progress").wait_for(timeout=30_000)  # progress while it runs
+    page.get_by_test_id("optimise-table").wait_for(timeout=400_000)
+    opt = httpx.get(f"{service}/api/studies/{study['id']}/optimisations").json()[-1]
+    res = httpx.get(f"{service}/api/optimisations/{opt['id']}/result").json()
+    row = page.get_by_test_id("optimise-table").locator("tr", has_text="Madgwick").inner_text()
+    m = res["filters"]["madgwick"]
+    for v in (m["paper"]["error_deg"], m["in_sample"]["error_deg"], m["cv"]["error_deg"]):
+        assert f"{v:.2f}" in row
+    assert m["cv"]["error_deg"] >= m["in_sample"]["error_deg"] - 1e-12
+    page.screenshot(path=str(ARTIFACTS / "optimise.png"), full_page=True)
+    assert errors == []
