@@ -48,9 +48,11 @@ def tuning_figures(result: dict) -> dict[str, dict]:
             data.append(_marker("tuned (all subjects)", [r["in_sample"]["params"][gx]], [r["in_sample"]["params"][gy]],
                                 "star", COLORS.get(name, "#e00"), 15))
             layout = {"title": {"text": title},
-                      "xaxis": {"title": {"text": gx}, "type": "log" if gx in LOG_GAINS else "linear"},
+                      "xaxis": {"title": {"text": gx}, "type": "log" if gx in LOG_GAINS else "linear",
+                                "automargin": True},
                       "yaxis": {"title": {"text": gy}, "type": "log" if gy in LOG_GAINS and min(ys) > 0 else "linear"},
-                      "legend": {"orientation": "h", "y": -0.2}}
+                      # below the axis title (a log axis labels its minor ticks too)
+                      "legend": {"orientation": "h", "y": -0.32, "yanchor": "top"}}
         else:
             g = gains[0]
             order = np.argsort([p[g] for p in pts])
@@ -64,7 +66,7 @@ def tuning_figures(result: dict) -> dict[str, dict]:
             data.append(_marker("paper", [r["paper"]["params"][g]], [r["paper"]["error_deg"]], "diamond", "#000"))
             data.append(_marker("tuned (all subjects)", [r["in_sample"]["params"][g]], [r["in_sample"]["error_deg"]],
                                 "star", COLORS.get(name, "#e00"), 15))
-            layout = {"title": {"text": title}, "xaxis": {"title": {"text": g}},
-                      "yaxis": {"title": {"text": "error (°)"}}, "legend": {"orientation": "h", "y": -0.2}}
+            layout = {"title": {"text": title}, "xaxis": {"title": {"text": g}, "automargin": True},
+                      "yaxis": {"title": {"text": "error (°)"}}, "legend": {"orientation": "h", "y": -0.32, "yanchor": "top"}}
         figs[f"surface-{name}"] = {"data": data, "layout": layout}
     return figs
