@@ -15,7 +15,11 @@ from handbench.benchmarks.broad import broad_errors, broad_initial_state
 from handbench.filters import FILTERS, make_params
 from handbench.io.broad import read_broad
 
-__all__ = ["BroadTrialResult", "run_broad", "session_calibration", "calibrated_glove"]
+__all__ = ["BroadTrialResult", "run_broad", "session_calibration", "calibrated_glove", "Cancelled"]
+
+
+class Cancelled(Exception):
+    """A tune call given up before its filter ran (its caller no longer wants the answer)."""
 
 
 @dataclass(frozen=True)
@@ -163,14 +167,15 @@ class Evaluator:
             self._glove[rec_id] = calibrated_glove(self.session, rec_id, self.calibration)
         return self._glove[rec_id]
 
-    def orientations(self, filter_name: str, params, rec_id: str, *, pooled: bool = False):
+    def orientations(self, filter_name: str, params, rec_id: str, *, pooled: bool = False, cancelled=None):
         """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording.
 
         ``pooled=True`` runs the filter on the shared two-thread pool (the live-tuning path; the
         compiled kernels release the GIL).  A call that finds the pool idle splits the sensors
         over both threads (one slider, the fastest answer); one that finds other calls running
         takes one thread, so that under load no CPU goes into splitting and joining and the
-        calls wait their turn instead of all slowing down together."""
+        calls wait their turn instead of all slowing down together.  ``cancelled()``, checked
+        when the filter's turn comes, true: raise :class:`Cancelled` instead of running it."""
         import time
 
         import numpy as np
@@ -197,6 +202,8 @@ class Evaluator:
                 _COMPILED.add(filter_name)
 
             def run(sel=slice(None)):
+                if cancelled is not None and cancelled():
+                    raise Cancelled(f"{filter_name} on {rec_id}: given up before it ran")
                 t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
                 out = fn(inputs.sensors(sel), None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
                          params=params)
@@ -401,12 +408,13 @@ class Evaluator:
             out["pointing_trials"] = windows
         return out
 
-    def tune(self, filter_name: str, overrides: dict[str, object], rec_id: str) -> dict:
+    def tune(self, filter_name: str, overrides: dict[str, object], rec_id: str, *, cancelled=None) -> dict:
         """The live-slider path: one filter with new gains on one recording — its traces and the
-        metrics that recording gives.  Everything else comes from the caches."""
+        metrics that recording gives.  Everything else comes from the caches.  ``cancelled``: see
+        :meth:`orientations`."""
         params = make_params(filter_name, overrides)
         key = (filter_name, params, rec_id)
-        self.orientations(filter_name, params, rec_id, pooled=True)
+        self.orientations(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
         out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
                "traces": self.traces(filter_name, params, rec_id)}
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)

@@ -2,25 +2,50 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+import asyncio
+import threading
+
+import anyio
+from fastapi import APIRouter, Request, Response
 
 from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
 from handbench.api.routes import found, has_recording
+from handbench.pipeline import Cancelled
 
 router = APIRouter(tags=["tune"])
 
 
 @router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
              responses=error_responses(400, 404, 422))
-def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
+async def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
     store, jobs = request.app.state.store, request.app.state.jobs
     has_recording(found(store.session(session_id), "session", session_id, "session_id"), session_id, body.recording)
-    ev = jobs.evaluator(session_id)
+    gone = threading.Event()  # the client hung up (a slider's stale request, aborted by the dashboard)
+    watcher = asyncio.create_task(_watch(request, gone))
     try:
-        out = ev.tune(body.filter, body.params, body.recording)
+        out = await anyio.to_thread.run_sync(_tune, request.app, session_id, body, gone.is_set)
+    except Cancelled:
+        return Response(status_code=499)  # nobody is listening: no work was done for it
+    finally:
+        watcher.cancel()
+    return out
+
+
+def _tune(app, session_id: str, body: TuneRequest, cancelled) -> TuneResult:
+    ev = app.state.jobs.evaluator(session_id)
+    try:
+        out = ev.tune(body.filter, body.params, body.recording, cancelled=cancelled)
     except ValueError as e:
         raise ApiError(422, "invalid_gain", str(e), "params") from None
-    request.app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
+    app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
     return TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
+
+
+async def _watch(request: Request, gone: threading.Event) -> None:
+    """Set ``gone`` when the client disconnects.  A tune call waiting for a filter thread then
+    gives its turn up, so the newest gains are not stuck behind ones nobody will read."""
+    while not await request.is_disconnected():
+        await asyncio.sleep(0.05)
+    gone.set()
