@@ -55,6 +55,15 @@ def chol_solve_inplace(a, b, n, nrhs):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
+def rot(w, x, y, z, vx, vy, vz):  # pragma: no cover - compiled
+    """``R(q) v`` for a unit quaternion."""
+    ox = (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y - w * z) * vy + 2.0 * (x * z + w * y) * vz
+    oy = 2.0 * (x * y + w * z) * vx + (1.0 - 2.0 * (x * x + z * z)) * vy + 2.0 * (y * z - w * x) * vz
+    oz = 2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy + (1.0 - 2.0 * (x * x + y * y)) * vz
+    return ox, oy, oz
+
+
+@njit(cache=True, inline="always")
 def d_rot(w, x, y, z, vx, vy, vz, out, row):  # pragma: no cover - compiled
     """Jacobian of ``R(q) v`` w.r.t. ``q = (w, x, y, z)`` (quadratic form of ``R``), written to
     ``out[row:row+3, 0:4]``."""

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, check_gain, prepare_inputs
-from handbench.filters._linalg import chol_factor_inplace, d_rot, forward_solve_inplace
+from handbench.filters._linalg import chol_factor_inplace, d_rot, forward_solve_inplace, rot
 
 __all__ = ["EKFParams", "ekf"]
 
@@ -234,9 +234,7 @@ def _kernel(gyr, acc, mag, q0, k, dt, var_g, var_b, var_a, var_m, p0q, p0b,
                         my /= nm
                         mz /= nm
                         # flux reference in the filter's own frame from the prediction
-                        hx = (1.0 - 2.0 * (y * y + z * z)) * mx + 2.0 * (x * y - w * z) * my + 2.0 * (x * z + w * y) * mz
-                        hy = 2.0 * (x * y + w * z) * mx + (1.0 - 2.0 * (x * x + z * z)) * my + 2.0 * (y * z - w * x) * mz
-                        hz = 2.0 * (x * z - w * y) * mx + 2.0 * (y * z + w * x) * my + (1.0 - 2.0 * (x * x + y * y)) * mz
+                        hx, hy, hz = rot(w, x, y, z, mx, my, mz)
                         bx = math.sqrt(hx * hx + hy * hy)
                         bz = hz
                         d_rot(w, -x, -y, -z, bx, 0.0, bz, H, 3)

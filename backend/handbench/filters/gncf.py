@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, check_gain, prepare_inputs
-from handbench.filters._linalg import chol_solve_inplace, d_rot
+from handbench.filters._linalg import chol_solve_inplace, d_rot, rot
 
 __all__ = ["GNCFParams", "gncf"]
 
@@ -80,15 +80,6 @@ def gncf(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *, rat
     b = np.zeros(q.shape[:-1] + (3,))
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="gncf",
                         params=params, estimates_bias=False)
-
-
-@njit(cache=True, inline="always")
-def _rot(w, x, y, z, vx, vy, vz):  # pragma: no cover - compiled
-    """``R(q) v`` for a unit quaternion."""
-    ox = (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y - w * z) * vy + 2.0 * (x * z + w * y) * vz
-    oy = 2.0 * (x * y + w * z) * vx + (1.0 - 2.0 * (x * x + z * z)) * vy + 2.0 * (y * z - w * x) * vz
-    oz = 2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy + (1.0 - 2.0 * (x * x + y * y)) * vz
-    return ox, oy, oz
 
 
 @njit(cache=True, nogil=True)
@@ -147,13 +138,13 @@ def _kernel(gyr, acc, mag, q0, k, dt, alpha, n_iter, out_q, out_r):  # pragma: n
                 oy = y
                 oz = z
                 for it in range(n_iter + 1):
-                    ex, ey, ez = _rot(ow, ox, oy, oz, ax, ay, az)
+                    ex, ey, ez = rot(ow, ox, oy, oz, ax, ay, az)
                     eps[0] = -ex
                     eps[1] = -ey
                     eps[2] = 1.0 - ez
                     r2 = eps[0] * eps[0] + eps[1] * eps[1] + eps[2] * eps[2]
                     if have_mag:
-                        hx, hy, hz = _rot(ow, ox, oy, oz, mx, my, mz)
+                        hx, hy, hz = rot(ow, ox, oy, oz, mx, my, mz)
                         eps[3] = math.sqrt(hx * hx + hy * hy) - hx
                         eps[4] = -hy
                         eps[5] = 0.0  # b_z = h_z by construction

@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, check_gain, prepare_inputs
+from handbench.filters._linalg import rot
 
 __all__ = ["MadgwickParams", "madgwick"]
 
@@ -245,9 +246,7 @@ def _update(w, x, y, z, bgx, bgy, bgz, gx, gy, gz, ax, ay, az, mx, my, mz, corre
                 my /= nm
                 mz /= nm
                 # flux in the earth frame h = R(q) m̂, reference b = [‖h_xy‖, 0, h_z] (eqs. 45-46)
-                hx = (1.0 - 2.0 * (y * y + z * z)) * mx + 2.0 * (x * y - w * z) * my + 2.0 * (x * z + w * y) * mz
-                hy = 2.0 * (x * y + w * z) * mx + (1.0 - 2.0 * (x * x + z * z)) * my + 2.0 * (y * z - w * x) * mz
-                hz = 2.0 * (x * z - w * y) * mx + 2.0 * (y * z + w * x) * my + (1.0 - 2.0 * (x * x + y * y)) * mz
+                hx, hy, hz = rot(w, x, y, z, mx, my, mz)
                 bx = math.sqrt(hx * hx + hy * hy) * flux_scale
                 bz = hz * flux_scale
                 # flux residual f_b = R(q)ᵀ b − m̂   (eq. 29)

@@ -41,24 +41,11 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     None for the abduction.  (The evaluation takes all pairs at once: :func:`imu_joint_angles`.)"""
     qp, qd = np.broadcast_arrays(np.asarray(q_prox, dtype=np.float64), np.asarray(q_dist, dtype=np.float64))
     shape = qp.shape[:-1]
-    qp = np.ascontiguousarray(qp.reshape(-1, 4))
-    qd = np.ascontiguousarray(qd.reshape(-1, 4))
+    qs = np.ascontiguousarray(np.stack([qp.reshape(-1, 4), qd.reshape(-1, 4)]).transpose(0, 2, 1))  # (2, 4, N)
     r = np.array([1.0, 0.0, 0.0, 0.0]) if rest is None else np.asarray(rest, dtype=np.float64).reshape(4)
-    flex = np.empty(qp.shape[0])
-    abd = np.empty(qp.shape[0] if abduction else 0)
-    _flex_abd(qp, r, qd, flex, abd)
-    return flex.reshape(shape), abd.reshape(shape) if abduction else None
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _flex_abd(qp, rest, qd, flex, abd):  # pragma: no cover - compiled
-    with_abd = abd.shape[0] > 0
-    for i in range(qp.shape[0]):
-        f, a = _decompose(qp[i, 0], qp[i, 1], qp[i, 2], qp[i, 3], rest[0], rest[1], rest[2], rest[3],
-                          qd[i, 0], qd[i, 1], qd[i, 2], qd[i, 3])
-        flex[i] = f
-        if with_abd:
-            abd[i] = a
+    out = np.empty((2, qs.shape[2]))
+    _joint_angles(qs, np.array([0]), np.array([1]), r[None], np.array([0]), np.array([1 if abduction else -1]), out)
+    return out[0].reshape(shape), out[1].reshape(shape) if abduction else None
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -4,6 +4,7 @@ import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
 import { ALGORITHMS, LABELS } from "../lib/algorithms";
 import { fmt } from "../lib/figures";
+import { settle } from "../lib/poll";
 
 type Info = Schemas["OptimisationInfo"];
 type Result = Schemas["OptimisationResult"];
@@ -21,15 +22,10 @@ export function Optimise({ study }: { study: StudyInfo }) {
   const [error, setError] = useState<string | null>(null);
 
   const follow = async (start: Info) => {
-    let cur = start;
-    setInfo(cur);
-    while (cur.status === "queued" || cur.status === "running") {
-      await new Promise((r) => setTimeout(r, 700));
-      const { data } = await api.GET("/api/optimisations/{optimisation_id}", { params: { path: { optimisation_id: cur.id } } });
-      if (!data) return;
-      cur = data;
-      setInfo(cur);
-    }
+    setInfo(start);
+    const cur = await settle(start, async () => (await api.GET("/api/optimisations/{optimisation_id}",
+      { params: { path: { optimisation_id: start.id } } })).data, setInfo, 700);
+    if (!cur) return;
     if (cur.status !== "done") return setError(`optimisation ${cur.status}: ${cur.error ?? ""}`);
     const { data, error } = await api.GET("/api/optimisations/{optimisation_id}/result", { params: { path: { optimisation_id: cur.id } } });
     if (error) return setError(errorText(error));

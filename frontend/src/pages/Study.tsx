@@ -2,6 +2,7 @@ import { useCallback, useEffect, useState } from "react";
 import { api, download, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
 import { Progress } from "../components/Progress";
 import { LABELS } from "../lib/algorithms";
+import { settle } from "../lib/poll";
 import { Optimise } from "./Optimise";
 
 type Stats = Schemas["StudyStatistics"];
@@ -25,14 +26,9 @@ export function StudyPage() {
   const show = useCallback(async (st: StudyInfo) => {
     setOpen(st);
     setStats(null);
-    let cur = st;
-    while (cur.status === "queued" || cur.status === "running") {
-      await new Promise((r) => setTimeout(r, 500));
-      const { data } = await api.GET("/api/studies/{study_id}", { params: { path: { study_id: st.id } } });
-      if (!data) return;
-      cur = data;
-      setOpen(cur);
-    }
+    const cur = await settle(st, async () => (await api.GET("/api/studies/{study_id}",
+      { params: { path: { study_id: st.id } } })).data, setOpen, 500);
+    if (!cur) return;
     await load();
     if (cur.status !== "done") return setError(`study ${cur.name} ${cur.status}: ${cur.error ?? ""}`);
     const { data, error } = await api.GET("/api/studies/{study_id}/statistics", { params: { path: { study_id: st.id } } });
