@@ -167,66 +167,91 @@ class Evaluator:
             self._glove[rec_id] = calibrated_glove(self.session, rec_id, self.calibration)
         return self._glove[rec_id]
 
+    def prepared(self, rec_id: str):
+        """The recording's filter inputs, checked once (:func:`handbench.filters._common.prepare_inputs`)
+        and run at every gain; initial orientations from the flat hand at the start."""
+        from handbench.filters._common import prepare_inputs
+        from handbench.kinematics.joints import aligned_initial_orientations, heading_references
+
+        found = self._inputs.get(rec_id)
+        if found is None:
+            g = self.glove(rec_id)
+            q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0], heading_references(g.sensors, g.has_mag))
+            found = self._inputs.setdefault(rec_id, prepare_inputs(g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=g.gyr_rate_hz,
+                                                                   acc_rate_hz=g.acc_rate_hz, q0=q0))
+        return found
+
+    def _warm(self, what: str, rec_id: str, run) -> None:
+        """Compile (or load) a kernel once per process, on a short piece of a recording, so that no
+        timing and no waiting request pays for it: ``run(prepared inputs)``."""
+        from handbench.filters._common import prepare_inputs
+
+        if what not in _COMPILED:
+            g, p = self.glove(rec_id), self.prepared(rec_id)
+            run(prepare_inputs(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :8 // p.k], g.mag_uT[:, :8 // p.k], rate_hz=g.gyr_rate_hz,
+                               acc_rate_hz=g.acc_rate_hz, q0=p.q0))
+            _COMPILED.add(what)
+
+    @staticmethod
+    def _run(work, *, pooled: bool, cancelled, what: str, split=None):
+        """``work()`` here, or on the shared two-thread pool (the live-tuning path; the compiled
+        kernels release the GIL).  ``split``, given, is a function ``(part) → result`` over two
+        halves and a join: a call that finds the pool idle uses both threads (one slider, the
+        fastest answer); one that finds other calls running takes one thread, so that under load
+        no CPU goes into splitting and joining and the calls wait their turn instead of all
+        slowing down together.  ``cancelled()``, checked when the work's turn comes, true: raise
+        :class:`Cancelled` instead of doing it."""
+        def checked(fn):
+            def run(*a):
+                if cancelled is not None and cancelled():
+                    raise Cancelled(f"{what}: given up before it ran")
+                return fn(*a)
+            return run
+
+        if not pooled:
+            return checked(work)()
+        with _IN_FLIGHT_LOCK:
+            alone = _IN_FLIGHT[0] == 0
+            _IN_FLIGHT[0] += 1
+        try:
+            if alone and split is not None:
+                part, join = split
+                return join(list(_pool().map(checked(part), (0, 1))))
+            return _pool().submit(checked(work)).result()
+        finally:
+            with _IN_FLIGHT_LOCK:
+                _IN_FLIGHT[0] -= 1
+
     def orientations(self, filter_name: str, params, rec_id: str, *, pooled: bool = False, cancelled=None):
         """Segment→earth quaternions ``(S, N, 4)`` and the filter's CPU time (s) on this recording.
 
-        ``pooled=True`` runs the filter on the shared two-thread pool (the live-tuning path; the
-        compiled kernels release the GIL).  A call that finds the pool idle splits the sensors
-        over both threads (one slider, the fastest answer); one that finds other calls running
-        takes one thread, so that under load no CPU goes into splitting and joining and the
-        calls wait their turn instead of all slowing down together.  ``cancelled()``, checked
-        when the filter's turn comes, true: raise :class:`Cancelled` instead of running it."""
+        ``pooled`` and ``cancelled``: see :meth:`_run` (the sensors are split in two halves)."""
         import time
 
         import numpy as np
-
-        from handbench.filters._common import prepare_inputs
-        from handbench.kinematics.joints import aligned_initial_orientations, heading_references
 
         key = (filter_name, params, rec_id)
         found = self._orient.get(key)  # one read: another thread may evict the entry meanwhile
         if found is None:
             g = self.glove(rec_id)
             fn = FILTERS[filter_name][1]
-            if rec_id not in self._inputs:  # checked once per recording, run at every gain
-                q0 = aligned_initial_orientations(g.acc_m_s2[:, 0], g.mag_uT[:, 0],
-                                                  heading_references(g.sensors, g.has_mag))
-                self._inputs[rec_id] = prepare_inputs(g.gyr_rad_s, g.acc_m_s2, g.mag_uT, rate_hz=g.gyr_rate_hz,
-                                                      acc_rate_hz=g.acc_rate_hz, q0=q0)
-            inputs = self._inputs[rec_id]
-            if filter_name not in _COMPILED:
-                short = prepare_inputs(g.gyr_rad_s[:, :8], g.acc_m_s2[:, :4], g.mag_uT[:, :4], rate_hz=g.gyr_rate_hz,
-                                       acc_rate_hz=g.acc_rate_hz, q0=inputs.q0)
-                fn(short, None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
-                   params=params)  # compile (or load) outside the timing
-                _COMPILED.add(filter_name)
+            inputs = self.prepared(rec_id)
+            self._warm(filter_name, rec_id, lambda p: fn(p, None, None, rate_hz=g.gyr_rate_hz,
+                                                         acc_rate_hz=g.acc_rate_hz, params=params))
 
             def run(sel=slice(None)):
-                if cancelled is not None and cancelled():
-                    raise Cancelled(f"{filter_name} on {rec_id}: given up before it ran")
                 t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
                 out = fn(inputs.sensors(sel), None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
                          params=params)
                 return out.quat_wxyz, time.thread_time() - t0
 
-            if not pooled:
-                found = run()
-            else:
-                with _IN_FLIGHT_LOCK:
-                    alone = _IN_FLIGHT[0] == 0
-                    _IN_FLIGHT[0] += 1
-                try:
-                    if alone:
-                        n = len(g.sensors)
-                        parts = list(_pool().map(run, [slice(0, n // 2), slice(n // 2, n)]))
-                        # joined component-major: a filter giving a view of (S, 4, N) is copied, not transposed
-                        q = np.concatenate([p[0].transpose(0, 2, 1) for p in parts]).transpose(0, 2, 1)
-                        found = (q, sum(p[1] for p in parts))
-                    else:
-                        found = _pool().submit(run).result()
-                finally:
-                    with _IN_FLIGHT_LOCK:
-                        _IN_FLIGHT[0] -= 1
+            def join(parts):  # component-major: a filter giving a view of (S, 4, N) is copied, not transposed
+                q = np.concatenate([p[0].transpose(0, 2, 1) for p in parts]).transpose(0, 2, 1)
+                return q, sum(p[1] for p in parts)
+
+            half = len(g.sensors) // 2
+            found = self._run(run, pooled=pooled, cancelled=cancelled, what=f"{filter_name} on {rec_id}",
+                              split=(lambda i: run(slice(0, half) if i == 0 else slice(half, None)), join))
             self._orient[key] = found
         return found
 
@@ -241,17 +266,35 @@ class Evaluator:
         with ThreadPoolExecutor(max_workers=2) as ex:
             list(ex.map(lambda j: self.orientations(*j), todo))
 
-    def imu_angles(self, filter_name: str, params, rec_id: str):
+    def _rest(self) -> dict:
+        """Each sensor's segment rest rotation in its proximal segment's frame, where it is not the
+        identity (the thumb metacarpal's in the hand model)."""
+        m = self.model
+        return {s: m.segment_rest[m.sensor_segment[i]] for i, s in enumerate(m.sensor_names)
+                if abs(m.segment_rest[m.sensor_segment[i]][0]) < 1.0 - 1e-12}
+
+    def imu_angles(self, filter_name: str, params, rec_id: str, *, pooled: bool = False, cancelled=None):
+        """Joint angles ``(N, DoFs)`` (rad) of one filter run.  A filter with a streamed form
+        (:mod:`handbench.kinematics.streamed`) whose orientations are not at hand gives them without
+        its orientations; ``pooled`` and ``cancelled``: see :meth:`_run`."""
         from handbench.kinematics.joints import imu_joint_angles
+        from handbench.kinematics.streamed import STREAMED
 
         key = (filter_name, params, rec_id)
         found = self._angles.get(key)
         if found is None:
-            q, _ = self.orientations(filter_name, params, rec_id)
-            m = self.model
-            rest = {s: m.segment_rest[m.sensor_segment[i]] for i, s in enumerate(m.sensor_names)
-                    if abs(m.segment_rest[m.sensor_segment[i]][0]) < 1.0 - 1e-12}
-            found = imu_joint_angles(q, self.glove(rec_id).sensors, m.joint_names, self.method, rest)
+            streamed = STREAMED.get(filter_name) if self.method == "anatomical" else None
+            if streamed is not None and key not in self._orient:
+                from handbench.kinematics.joints import JointPairs
+
+                pairs = JointPairs.of(self.glove(rec_id).sensors, self.model.joint_names, self._rest())
+                self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
+                inputs = self.prepared(rec_id)
+                found = self._run(lambda: streamed(inputs, params, pairs), pooled=pooled, cancelled=cancelled,
+                                  what=f"{filter_name} on {rec_id}")
+            else:
+                q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
+                found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest())
             self._angles[key] = found
         return found
 
@@ -414,7 +457,7 @@ class Evaluator:
         :meth:`orientations`."""
         params = make_params(filter_name, overrides)
         key = (filter_name, params, rec_id)
-        self.orientations(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
+        self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
         out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
                "traces": self.traces(filter_name, params, rec_id)}
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)

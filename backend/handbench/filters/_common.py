@@ -71,13 +71,24 @@ class Prepared:
     k: int  # gyro samples per acc/mag sample
     dt: float  # gyro period, s
     squeeze: bool  # input was (N, 3)
+    _derived: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     def finish(self, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
         return tuple(a[0] if self.squeeze else a for a in arrays)
 
     def sensors(self, sel: slice) -> "Prepared":
-        """The same inputs for a range of sensors (views: nothing is copied or checked again)."""
-        return dataclasses.replace(self, gyr=self.gyr[sel], acc=self.acc[sel], mag=self.mag[sel], q0=self.q0[sel])
+        """The same inputs for a range of sensors (views: nothing is copied or checked again); the
+        same range gives the same object, with what was derived from it."""
+        return self.derived(("sensors", sel.start, sel.stop, sel.step), lambda: dataclasses.replace(
+            self, gyr=self.gyr[sel], acc=self.acc[sel], mag=self.mag[sel], q0=self.q0[sel], _derived={}))
+
+    def derived(self, key, make):
+        """``make()``, computed once for these inputs and kept with them (a filter's own layout of
+        them, say).  Two threads asking at once may both compute it; one result is kept."""
+        found = self._derived.get(key)
+        if found is None:
+            found = self._derived.setdefault(key, make())
+        return found
 
 
 def check_gain(name: str, value: float, *, low: float = 0.0, high: float = math.inf,

@@ -40,10 +40,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from handbench.filters._common import FilterResult, check_gain, prepare_inputs
+from handbench.filters._common import FilterResult, Prepared, check_gain, prepare_inputs
 from handbench.filters._linalg import rot
 
-__all__ = ["MadgwickParams", "madgwick"]
+__all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "gains", "initial_state", "advance"]
 
 
 @dataclass(frozen=True)
@@ -102,196 +102,239 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
 
     Returns
     -------
-    FilterResult with NWU quaternions, the bias estimate ``ω_b`` and ``‖f‖`` per correction.
+    FilterResult with NWU quaternions, the bias estimate ``ω_b`` and ``‖f‖`` per correction (all
+    three strided views of the kernel's buffers: quaternions component-major, the rest lane-major).
     """
     if not isinstance(params, MadgwickParams):
         raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
-    s, n, _ = p.gyr.shape
-    out_q = np.empty((s, 4, n))  # component-major: the joint-angle kernels read it with unit stride
-    out_b = np.empty((s, n, 3))
-    out_r = np.empty((s, n))
-    n_startup = int(math.ceil(params.startup_s * rate_hz - 1e-9))  # gyro steps in the start-up phase
-    _kernel(p.gyr, p.acc, p.mag, p.q0, p.k, p.dt, float(params.beta), float(params.zeta),
-            float(params.beta_startup), n_startup, 0.5 if params.xio_compat else 1.0,
-            out_q, out_b, out_r)
-    q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
+    ln = lanes(p)
+    n, _, n_lanes = ln.gyr.shape
+    out_q = np.empty((ln.n_sensors, 4, n))  # component-major: the joint-angle kernels read it with unit stride
+    out_b = np.empty((n, 3, n_lanes))
+    out_r = np.empty((n, n_lanes))
+    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, gains(params, p), out_q, out_b, out_r)
+    q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b.transpose(2, 0, 1)[:ln.n_sensors], out_r.T[:ln.n_sensors])
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
                         params=params, estimates_bias=params.zeta > 0)
 
 
-# The kernel.  One step of one sensor is a latency chain (the update, its norm, a square root, a
-# division: ≈ 70 cycles) that leaves most of the core idle, so sensors run four (then two, then
-# one) at a time in one loop: their chains overlap.  Each sensor's arithmetic is unchanged, so the
-# results are the same bits as one sensor at a time.
+# The kernel runs every sensor of a recording at once, one SIMD lane per sensor.  One sensor's
+# step is a latency chain (the update, its norm, a square root, a division) that leaves most of
+# the core idle; across sensors the steps are independent, and the same arithmetic on W lanes at
+# a time is one vector instruction.  The inputs are laid out lane-major — ``(N, 3, L)``: step i
+# of every sensor side by side — once per recording (:func:`lanes`).  Each lane's arithmetic is
+# the scalar step's, operation for operation, so the results are the same bits as one sensor at
+# a time (the tests check this against a plain-Python step); where the scalar step branches on
+# one sensor's data (no accelerometer or magnetometer sample, a zero gradient), the lanes compute
+# both sides and select.
+
+W = 4  # lanes per vector (AVX2: four float64); the lanes are padded to a multiple of W
+BLOCK = 32  # gyro steps per block: a block's quaternions, lane-major, stay in the L1 cache
+
+
+@dataclass(frozen=True)
+class Lanes:
+    """A recording's filter inputs lane-major: ``gyr`` (N, 3, L); ``acc`` and ``mag`` (M, 3, L)
+    already normalised — they do not depend on the state, so their norms and divisions are done
+    once per recording — with NaN where a sample gives no direction (missing or zero); ``q0``
+    (4, L).  Lanes past ``n_sensors`` repeat sensor 0 (their results are dropped)."""
+    gyr: np.ndarray
+    acc: np.ndarray
+    mag: np.ndarray
+    q0: np.ndarray
+    n_sensors: int
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """``v / ‖v‖`` (eqs. 25, 29 take unit vectors), NaN where ‖v‖ is zero or NaN; the scalar
+    operations of the step, in its order, so the same bits."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    n = np.sqrt(x * x + y * y + z * z)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = v / n[..., None]
+    u[~((n > 0.0) & (n == n))] = np.nan
+    return u
+
+
+def lanes(p: Prepared) -> Lanes:
+    """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it."""
+    def make() -> Lanes:
+        s = p.gyr.shape[0]
+        src = np.concatenate([np.arange(s), np.zeros(-s % W, dtype=np.int64)])
+        return Lanes(gyr=np.ascontiguousarray(p.gyr[src].transpose(1, 2, 0)),
+                     acc=np.ascontiguousarray(_unit(p.acc[src]).transpose(1, 2, 0)),
+                     mag=np.ascontiguousarray(_unit(p.mag[src]).transpose(1, 2, 0)),
+                     q0=np.ascontiguousarray(p.q0[src].T), n_sensors=s)
+    return p.derived("madgwick.lanes", make)
+
+
+def gains(params: MadgwickParams, p: Prepared) -> tuple:
+    """The kernel's constants: ``(k, dt, β, ζ, β_startup, start-up steps, flux scale)``."""
+    n_startup = int(math.ceil(params.startup_s / p.dt - 1e-9))  # gyro steps in the start-up phase
+    return (p.k, p.dt, float(params.beta), float(params.zeta), float(params.beta_startup), n_startup,
+            0.5 if params.xio_compat else 1.0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _kernel(gyr, acc, mag, q0, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+    n, _, n_lanes = gyr.shape
+    st = initial_state(q0)
+    qb = np.empty((BLOCK, 4, n_lanes))
+    for i0 in range(0, n, BLOCK):
+        i1 = min(i0 + BLOCK, n)
+        advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, True)
+        for s in range(out_q.shape[0]):  # the block, component-major
+            for j in range(4):
+                for i in range(i1 - i0):
+                    out_q[s, j, i0 + i] = qb[i, j, s]
+
 
 @njit(cache=True, nogil=True)
-def _kernel(gyr, acc, mag, q0, k, dt, beta, zeta, beta_startup, n_startup, flux_scale,
-            out_q, out_b, out_r):  # pragma: no cover - compiled
-    n_sensors = gyr.shape[0]
-    c = (k, dt, beta, zeta, beta_startup, n_startup, flux_scale)
-    s = 0
-    while n_sensors - s >= 4:
-        _lanes4(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
-        s += 4
-    if n_sensors - s >= 2:
-        _lanes2(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
-        s += 2
-    if n_sensors - s == 1:
-        _lanes1(gyr, acc, mag, q0, s, c, out_q, out_b, out_r)
+def initial_state(q0):  # pragma: no cover - compiled
+    """The lanes' state before the first sample: rows ``w, x, y, z, ω_bx, ω_by, ω_bz``, then five
+    rows of scratch for a step's gradient."""
+    st = np.zeros((12, q0.shape[1]))
+    st[:4] = q0
+    return st
 
 
-@njit(cache=True, nogil=True)
-def _lanes4(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
-    n = gyr.shape[1]
-    a = _start(q0, s)
-    b = _start(q0, s + 1)
-    d = _start(q0, s + 2)
-    e = _start(q0, s + 3)
-    for i in range(n):
-        a = _step(a, gyr, acc, mag, s, i, c)
-        b = _step(b, gyr, acc, mag, s + 1, i, c)
-        d = _step(d, gyr, acc, mag, s + 2, i, c)
-        e = _step(e, gyr, acc, mag, s + 3, i, c)
-        _store(a, s, i, out_q, out_b, out_r)
-        _store(b, s + 1, i, out_q, out_b, out_r)
-        _store(d, s + 2, i, out_q, out_b, out_r)
-        _store(e, s + 3, i, out_q, out_b, out_r)
-
-
-@njit(cache=True, nogil=True)
-def _lanes2(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
-    n = gyr.shape[1]
-    a = _start(q0, s)
-    b = _start(q0, s + 1)
-    for i in range(n):
-        a = _step(a, gyr, acc, mag, s, i, c)
-        b = _step(b, gyr, acc, mag, s + 1, i, c)
-        _store(a, s, i, out_q, out_b, out_r)
-        _store(b, s + 1, i, out_q, out_b, out_r)
-
-
-@njit(cache=True, nogil=True)
-def _lanes1(gyr, acc, mag, q0, s, c, out_q, out_b, out_r):  # pragma: no cover - compiled
-    n = gyr.shape[1]
-    a = _start(q0, s)
-    for i in range(n):
-        a = _step(a, gyr, acc, mag, s, i, c)
-        _store(a, s, i, out_q, out_b, out_r)
-
-
-@njit(cache=True, inline="always")
-def _start(q0, si):  # pragma: no cover - compiled
-    """The state ``(w, x, y, z, ω_bx, ω_by, ω_bz, ‖f‖)`` before the first sample."""
-    return (q0[si, 0], q0[si, 1], q0[si, 2], q0[si, 3], 0.0, 0.0, 0.0, np.nan)
-
-
-@njit(cache=True, inline="always")
-def _store(st, si, i, out_q, out_b, out_r):  # pragma: no cover - compiled
-    out_q[si, 0, i] = st[0]
-    out_q[si, 1, i] = st[1]
-    out_q[si, 2, i] = st[2]
-    out_q[si, 3, i] = st[3]
-    out_b[si, i, 0] = st[4]
-    out_b[si, i, 1] = st[5]
-    out_b[si, i, 2] = st[6]
-    out_r[si, i] = st[7]
-
-
-@njit(cache=True, inline="always")
-def _step(st, gyr, acc, mag, si, i, c):  # pragma: no cover - compiled
-    """Sensor ``si``'s state after gyro sample ``i`` (with the correction when a new acc/mag
-    sample arrives there)."""
+@njit(cache=True, nogil=True, error_model="numpy")
+def advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, extra):  # pragma: no cover - compiled
+    """Gyro steps ``i0 … i1-1`` of every lane: the state ``st`` moves on, step ``i``'s quaternions go
+    to ``qb[i - i0]`` (4, L) and, when ``extra``, its bias to ``out_b[i]`` (3, L) and ``‖f‖`` (NaN
+    without a correction) to ``out_r[i]`` (L)."""
     k, dt, beta, zeta, beta_startup, n_startup, flux_scale = c
-    j = i // k
-    if i - j * k == 0 and j < acc.shape[1]:
-        return _update(st[0], st[1], st[2], st[3], st[4], st[5], st[6],
-                       gyr[si, i, 0], gyr[si, i, 1], gyr[si, i, 2],
-                       acc[si, j, 0], acc[si, j, 1], acc[si, j, 2], mag[si, j, 0], mag[si, j, 1], mag[si, j, 2],
-                       True, i < n_startup, k * dt, dt, beta, zeta, beta_startup, flux_scale)
-    return _update(st[0], st[1], st[2], st[3], st[4], st[5], st[6],
-                   gyr[si, i, 0], gyr[si, i, 1], gyr[si, i, 2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                   False, i < n_startup, k * dt, dt, beta, zeta, beta_startup, flux_scale)
+    n_lanes = gyr.shape[2]
+    m_acc = acc.shape[0]
+    dta = k * dt
+    for i in range(i0, i1):
+        j = i // k
+        if i - j * k == 0 and j < m_acc:
+            startup = i < n_startup
+            gain = beta_startup if startup else beta
+            bias_on = zeta > 0.0 and not startup
+            # in two passes over the lanes: each pass's chain is short enough for the core to
+            # overlap several lanes' (one pass: ≈ 15 % slower)
+            for s in range(n_lanes):
+                r = _lane_gradient(st, s, acc[j, 0, s], acc[j, 1, s], acc[j, 2, s], mag[j, 0, s], mag[j, 1, s],
+                                   mag[j, 2, s], flux_scale)
+                if extra:
+                    out_r[i, s] = r
+            for s in range(n_lanes):
+                _lane_correct(st, s, gyr[i, 0, s], gyr[i, 1, s], gyr[i, 2, s], dta, dt, gain, bias_on, zeta)
+        else:
+            for s in range(n_lanes):
+                _lane_predict(st, s, gyr[i, 0, s], gyr[i, 1, s], gyr[i, 2, s], dt)
+            if extra:
+                for s in range(n_lanes):
+                    out_r[i, s] = np.nan
+        for s in range(n_lanes):
+            qb[i - i0, 0, s] = st[0, s]
+            qb[i - i0, 1, s] = st[1, s]
+            qb[i - i0, 2, s] = st[2, s]
+            qb[i - i0, 3, s] = st[3, s]
+        if extra:
+            for s in range(n_lanes):
+                out_b[i, 0, s] = st[4, s]
+                out_b[i, 1, s] = st[5, s]
+                out_b[i, 2, s] = st[6, s]
 
 
-@njit(cache=True, inline="always")
-def _update(w, x, y, z, bgx, bgy, bgz, gx, gy, gz, ax, ay, az, mx, my, mz, correct, startup,
-            dta, dt, beta, zeta, beta_startup, flux_scale):  # pragma: no cover - compiled
-    """One gyro step on scalars: the equations of the module docstring."""
-    sw = 0.0
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    res = np.nan
-    gain = 0.0
-    if correct:
-        na = math.sqrt(ax * ax + ay * ay + az * az)
-        if na > 0.0 and na == na:
-            ax /= na
-            ay /= na
-            az /= na
-            # gravity residual f_g = R(q)ᵀ [0,0,1] − â   (eq. 25)
-            fg0 = 2.0 * (x * z - w * y) - ax
-            fg1 = 2.0 * (w * x + y * z) - ay
-            fg2 = 1.0 - 2.0 * (x * x + y * y) - az
-            # J_gᵀ f_g   (eq. 26)
-            sw = -2.0 * y * fg0 + 2.0 * x * fg1
-            sx = 2.0 * z * fg0 + 2.0 * w * fg1 - 4.0 * x * fg2
-            sy = -2.0 * w * fg0 + 2.0 * z * fg1 - 4.0 * y * fg2
-            sz = 2.0 * x * fg0 + 2.0 * y * fg1
-            r2 = fg0 * fg0 + fg1 * fg1 + fg2 * fg2
-            nm = math.sqrt(mx * mx + my * my + mz * mz)
-            if nm > 0.0 and nm == nm:
-                mx /= nm
-                my /= nm
-                mz /= nm
-                # flux in the earth frame h = R(q) m̂, reference b = [‖h_xy‖, 0, h_z] (eqs. 45-46)
-                hx, hy, hz = rot(w, x, y, z, mx, my, mz)
-                bx = math.sqrt(hx * hx + hy * hy) * flux_scale
-                bz = hz * flux_scale
-                # flux residual f_b = R(q)ᵀ b − m̂   (eq. 29)
-                fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
-                fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
-                fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
-                # J_bᵀ f_b   (eq. 30)
-                sw += -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
-                sx += 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
-                sy += (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
-                sz += (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
-                r2 += fb0 * fb0 + fb1 * fb1 + fb2 * fb2
-            ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
-            res = math.sqrt(r2)
-            if ns > 0.0:
-                sw /= ns
-                sx /= ns
-                sy /= ns
-                sz /= ns
-                if startup:
-                    gain = beta_startup
-                else:
-                    gain = beta
-                    if zeta > 0.0:
-                        # ω_ε = 2 q* ⊗ ŝ ; ω_b += ζ ω_ε Δt   (report eqs. 47-48)
-                        ex = 2.0 * (w * sx - x * sw - y * sz + z * sy)
-                        ey = 2.0 * (w * sy + x * sz - y * sw - z * sx)
-                        ez = 2.0 * (w * sz - x * sy + y * sx - z * sw)
-                        bgx += zeta * ex * dta
-                        bgy += zeta * ey * dta
-                        bgz += zeta * ez * dta
-            else:
-                sw = 0.0
-                sx = 0.0
-                sy = 0.0
-                sz = 0.0
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_predict(st, s, gx, gy, gz, dt):  # pragma: no cover - compiled
+    """The step of lane ``s`` without an acc/mag sample: gyro integration only."""
+    w, x, y, z = st[0, s], st[1, s], st[2, s], st[3, s]
+    gx -= st[4, s]
+    gy -= st[5, s]
+    gz -= st[6, s]
+    hdt = 0.5 * dt
+    # the scalar step's "- gdt * s" is "- 0.0" here; x - 0.0 is x, bit for bit
+    nw = w + hdt * (-x * gx - y * gy - z * gz)
+    nx = x + hdt * (w * gx + y * gz - z * gy)
+    ny = y + hdt * (w * gy - x * gz + z * gx)
+    nz = z + hdt * (w * gz + x * gy - y * gx)
+    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    st[0, s] = nw / nq
+    st[1, s] = nx / nq
+    st[2, s] = ny / nq
+    st[3, s] = nz / nq
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cover - compiled
+    """The first half of lane ``s``'s step with an acc/mag sample (unit vectors ``â``, ``m̂``):
+    the normalised gradient ``ŝ`` into ``st[7:11, s]`` (zero for no correction) and whether there is
+    one into ``st[11, s]``.  Returns ‖f‖.  No branches on the data: both sides are computed and one
+    selected, so that the loop over lanes vectorises."""
+    w, x, y, z = st[0, s], st[1, s], st[2, s], st[3, s]
+    ok_acc = ax == ax  # â and m̂ come normalised, NaN where there is none (Lanes)
+    ok_mag = mx == mx
+    # gravity residual and J_gᵀ f_g (eqs. 25-26)
+    fg0 = 2.0 * (x * z - w * y) - ax
+    fg1 = 2.0 * (w * x + y * z) - ay
+    fg2 = 1.0 - 2.0 * (x * x + y * y) - az
+    sw = -2.0 * y * fg0 + 2.0 * x * fg1
+    sx = 2.0 * z * fg0 + 2.0 * w * fg1 - 4.0 * x * fg2
+    sy = -2.0 * w * fg0 + 2.0 * z * fg1 - 4.0 * y * fg2
+    sz = 2.0 * x * fg0 + 2.0 * y * fg1
+    r2 = fg0 * fg0 + fg1 * fg1 + fg2 * fg2
+    # flux reference, residual and J_bᵀ f_b (eqs. 45-46, 29-30)
+    hx, hy, hz = rot(w, x, y, z, mx, my, mz)
+    bx = math.sqrt(hx * hx + hy * hy) * flux_scale
+    bz = hz * flux_scale
+    fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
+    fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
+    fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
+    tw = -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
+    tx = 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
+    ty = (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
+    tz = (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
+    sw = sw + tw if ok_mag else sw
+    sx = sx + tx if ok_mag else sx
+    sy = sy + ty if ok_mag else sy
+    sz = sz + tz if ok_mag else sz
+    r2 = r2 + (fb0 * fb0 + fb1 * fb1 + fb2 * fb2) if ok_mag else r2
+    # ŝ = ∇f / ‖∇f‖ (eq. 44); no correction without an accelerometer sample or with a zero gradient
+    ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
+    ok = ok_acc & (ns > 0.0)
+    st[7, s] = sw / ns if ok else 0.0
+    st[8, s] = sx / ns if ok else 0.0
+    st[9, s] = sy / ns if ok else 0.0
+    st[10, s] = sz / ns if ok else 0.0
+    st[11, s] = 1.0 if ok else 0.0
+    return math.sqrt(r2) if ok_acc else np.nan
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_correct(st, s, gx, gy, gz, dta, dt, gain, bias_on, zeta):  # pragma: no cover - compiled
+    """The second half: bias and orientation of lane ``s`` moved on with the gradient in ``st[7:12, s]``."""
+    w, x, y, z = st[0, s], st[1, s], st[2, s], st[3, s]
+    bgx, bgy, bgz = st[4, s], st[5, s], st[6, s]
+    sw, sx, sy, sz = st[7, s], st[8, s], st[9, s], st[10, s]
+    ok = st[11, s] != 0.0
+    if bias_on:  # ω_ε = 2 q* ⊗ ŝ ; ω_b += ζ ω_ε Δt (report eqs. 47-48)
+        ex = 2.0 * (w * sx - x * sw - y * sz + z * sy)
+        ey = 2.0 * (w * sy + x * sz - y * sw - z * sx)
+        ez = 2.0 * (w * sz - x * sy + y * sx - z * sw)
+        bgx = bgx + zeta * ex * dta if ok else bgx
+        bgy = bgy + zeta * ey * dta if ok else bgy
+        bgz = bgz + zeta * ez * dta if ok else bgz
     gx -= bgx
     gy -= bgy
     gz -= bgz
-    # q̇ = ½ q ⊗ [0, ω_c] − β ŝ   (eqs. 42-43)
+    # q̇ = ½ q ⊗ [0, ω_c] − β ŝ (eqs. 42-43)
     hdt = 0.5 * dt
-    gdt = gain * dta
+    gdt = (gain if ok else 0.0) * dta
     nw = w + hdt * (-x * gx - y * gy - z * gz) - gdt * sw
     nx = x + hdt * (w * gx + y * gz - z * gy) - gdt * sx
     ny = y + hdt * (w * gy - x * gz + z * gx) - gdt * sy
     nz = z + hdt * (w * gz + x * gy - y * gx) - gdt * sz
     nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    return (nw / nq, nx / nq, ny / nq, nz / nq, bgx, bgy, bgz, res)
+    st[0, s] = nw / nq
+    st[1, s] = nx / nq
+    st[2, s] = ny / nq
+    st[3, s] = nz / nq
+    st[4, s] = bgx
+    st[5, s] = bgy
+    st[6, s] = bgz

@@ -13,13 +13,15 @@ evaluation pipeline for that variant.)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from handbench.kinematics._atan2 import atan2
 from handbench.kinematics.quaternion import quat_to_matrix
 
-__all__ = ["flexion_abduction", "JOINT_CHAIN"]
+__all__ = ["flexion_abduction", "imu_joint_angles", "JointPairs", "JOINT_CHAIN"]
 
 #: proximal and distal sensor of each DoF (the hand unit a finger's MCP is measured against)
 JOINT_CHAIN = {
@@ -73,7 +75,9 @@ def _decompose(aw, ax, ay, az, rw, rx, ry, rz, bw, bx, by, bz):  # pragma: no co
 def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
     """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``.
     ``qs`` is component-major ``(S, 4, N)`` and ``out`` DoF-major, so every load and store in the
-    inner loop has unit stride and the loop vectorises."""
+    inner loop has unit stride and the loop vectorises.  (An offset into ``out`` stops the
+    vectorisation: 2.3× slower.)"""
+    n = qs.shape[2]
     for k in range(prox.shape[0]):
         a = qs[prox[k]]
         b = qs[dist[k]]
@@ -81,12 +85,12 @@ def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, out):  # pragma: no c
         fo = out[flex_row[k]]
         if abd_row[k] >= 0:
             ao = out[abd_row[k]]
-            for i in range(qs.shape[2]):
+            for i in range(n):
                 f, ab = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
                 fo[i] = f
                 ao[i] = ab
         else:
-            for i in range(qs.shape[2]):
+            for i in range(n):
                 f, _ = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
                 fo[i] = f
 
@@ -137,6 +141,49 @@ def paper_roll(q_seg: np.ndarray) -> np.ndarray:
     return np.arctan2(r[..., 2, 1], r[..., 2, 2])
 
 
+@dataclass(frozen=True)
+class JointPairs:
+    """The anatomical decomposition's work list: each segment pair once (MCP flexion and abduction
+    share one) as sensor indices ``prox``, ``dist``, the distal rest rotations ``rest`` (P, 4) and
+    the rows of a DoF-major ``(n_joints + 1, N)`` array its flexion and abduction (−1: none) go
+    to — a pair asked only for its abduction writes its flexion into the spare last row."""
+    prox: np.ndarray
+    dist: np.ndarray
+    rest: np.ndarray
+    flex_row: np.ndarray
+    abd_row: np.ndarray
+    n_joints: int
+
+    @classmethod
+    def of(cls, sensors, joint_names, rest: dict[str, np.ndarray] | None = None) -> "JointPairs":
+        idx = {s: i for i, s in enumerate(sensors)}
+        pairs: dict[tuple[str, str], list[int]] = {}
+        for j, name in enumerate(joint_names):
+            prox, dist = JOINT_CHAIN[name]
+            if prox in idx and dist in idx:
+                rows = pairs.setdefault((prox, dist), [-1, -1])
+                rows[1 if name.endswith("_abd") else 0] = j
+        n_j = len(joint_names)
+        one = np.array([1.0, 0.0, 0.0, 0.0])
+        return cls(prox=np.array([idx[p] for p, _ in pairs], dtype=np.int64),
+                   dist=np.array([idx[d] for _, d in pairs], dtype=np.int64),
+                   rest=np.array([np.asarray((rest or {}).get(d, one), dtype=np.float64).reshape(4) for _, d in pairs]).reshape(-1, 4),
+                   flex_row=np.array([r[0] if r[0] >= 0 else n_j for r in pairs.values()], dtype=np.int64),
+                   abd_row=np.array([r[1] for r in pairs.values()], dtype=np.int64), n_joints=n_j)
+
+    def empty(self, n: int) -> np.ndarray:
+        """The DoF-major output for ``n`` samples, NaN where no pair writes."""
+        return np.full((self.n_joints + 1, n), np.nan)
+
+    def compute(self, qs: np.ndarray, out: np.ndarray) -> None:
+        """The angles of component-major orientations ``qs`` (S, 4, N) into ``out``."""
+        _joint_angles(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, out)
+
+    def angles(self, out: np.ndarray) -> np.ndarray:
+        """``(N, n_joints)``: the caller's view of ``out``."""
+        return out[:self.n_joints].T
+
+
 def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_names: tuple[str, ...],
                      method: str = "anatomical", rest: dict[str, np.ndarray] | None = None) -> np.ndarray:
     """Joint angles ``(N, len(joint_names))`` (rad) from segment orientations ``q`` (S, N, 4).
@@ -151,26 +198,11 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
         raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
     idx = {s: i for i, s in enumerate(sensors)}
     if method == "anatomical":
-        # each segment pair once (MCP flexion and abduction share one), in one compiled pass
-        pairs: dict[tuple[str, str], list[int]] = {}
-        for j, name in enumerate(joint_names):
-            prox, dist = JOINT_CHAIN[name]
-            if prox in idx and dist in idx:
-                rows = pairs.setdefault((prox, dist), [-1, -1])
-                rows[1 if name.endswith("_abd") else 0] = j
-        n_j = len(joint_names)
-        # DoF-major, returned transposed; a pair asked only for its abduction writes its flexion
-        # into the spare last row
-        out = np.full((n_j + 1, q.shape[1]), np.nan)
-        if pairs:
-            one = np.array([1.0, 0.0, 0.0, 0.0])
-            _joint_angles(np.ascontiguousarray(np.asarray(q, dtype=np.float64).transpose(0, 2, 1)),  # no copy if q is a view of (S, 4, N)
-                          np.array([idx[p] for p, _ in pairs], dtype=np.int64),
-                          np.array([idx[d] for _, d in pairs], dtype=np.int64),
-                          np.array([np.asarray((rest or {}).get(d, one), dtype=np.float64).reshape(4) for _, d in pairs]),
-                          np.array([r[0] if r[0] >= 0 else n_j for r in pairs.values()], dtype=np.int64),
-                          np.array([r[1] for r in pairs.values()], dtype=np.int64), out)
-        return out[:n_j].T
+        spec = JointPairs.of(sensors, joint_names, rest)
+        out = spec.empty(q.shape[1])
+        if spec.prox.size:
+            spec.compute(np.ascontiguousarray(np.asarray(q, dtype=np.float64).transpose(0, 2, 1)), out)  # no copy if q is a view of (S, 4, N)
+        return spec.angles(out)
     out = np.full((q.shape[1], len(joint_names)), np.nan)
     roll: dict[str, np.ndarray] = {}
     for j, name in enumerate(joint_names):

@@ -1,0 +1,66 @@
+"""Joint angles straight from the Madgwick filter, one block of samples at a time.
+
+The live-tuning path needs a recording's joint angles at new gains, not its orientations.  Run
+one after the other, the filter writes every sensor's quaternion at every sample — 14.5 MB for 18
+sensors over 126 s at 200 Hz, most of a tune call's memory traffic — and the joint-angle pass reads
+them back.  Here each block of :data:`~handbench.filters.madgwick.BLOCK` gyro steps is filtered
+(:func:`handbench.filters.madgwick.advance`), laid out component-major in a small buffer and
+decomposed into joint angles (:func:`handbench.kinematics.joints.JointPairs`) while it is still
+in the L1 cache.  The arithmetic is that of :func:`~handbench.filters.madgwick.madgwick` followed
+by :func:`~handbench.kinematics.joints.imu_joint_angles` (anatomical): the same bits (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from handbench.filters._common import Prepared
+from handbench.filters.madgwick import BLOCK, MadgwickParams, advance, gains, initial_state, lanes
+from handbench.kinematics.joints import JointPairs, _joint_angles
+
+__all__ = ["madgwick_joint_angles", "STREAMED"]
+
+
+def madgwick_joint_angles(p: Prepared, params: MadgwickParams, pairs: JointPairs) -> np.ndarray:
+    """Joint angles ``(N, n_joints)`` (rad, NaN where no pair gives one) of the Madgwick
+    orientations of prepared inputs — without the orientations."""
+    if not isinstance(params, MadgwickParams):
+        raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
+    ln = lanes(p)
+    if not pairs.prox.size:
+        return pairs.angles(pairs.empty(ln.gyr.shape[0]))
+    out = np.empty((pairs.n_joints + 1, ln.gyr.shape[0]))  # every row written: rows no pair gives, NaN
+    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.n_sensors, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
+                pairs.flex_row, pairs.abd_row, out)
+    return pairs.angles(out)
+
+
+#: filters with a streamed form: name → function(prepared inputs, params, JointPairs) → angles
+STREAMED = {"madgwick": madgwick_joint_angles}
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _kernel(gyr, acc, mag, q0, n_sensors, c, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
+    n, _, n_lanes = gyr.shape
+    st = initial_state(q0)
+    qb = np.empty((BLOCK, 4, n_lanes))  # a block as the filter leaves it: lane-major
+    no_b = np.empty((0, 3, n_lanes))
+    no_r = np.empty((0, n_lanes))
+    qc = np.empty((n_sensors, 4, BLOCK))  # as the joint angles read it: component-major
+    ob = np.full((out.shape[0], BLOCK), np.nan)  # and its angles (written at an offset into out,
+    # the joint-angle loop would not vectorise); rows no pair writes stay NaN
+    for i0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - i0)
+        advance(gyr, acc, mag, c, st, i0, i0 + m, qb, no_b, no_r, False)
+        if m < BLOCK:  # the last, short block
+            qc = np.empty((n_sensors, 4, m))
+            ob = np.full((out.shape[0], m), np.nan)
+        for s in range(n_sensors):
+            for j in range(4):
+                for i in range(m):
+                    qc[s, j, i] = qb[i, j, s]
+        _joint_angles(qc, prox, dist, rest, flex_row, abd_row, ob)
+        for r in range(out.shape[0]):
+            for i in range(m):
+                out[r, i0 + i] = ob[r, i]
