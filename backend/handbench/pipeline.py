@@ -415,8 +415,9 @@ class Evaluator:
         if rec.kind in ("repeatability_flat", "repeatability_clenched"):
             key, phase = ("repeat_flat", "flat") if rec.kind == "repeatability_flat" else ("repeat_clenched", "clenched")
             flex_all = [j for j in names if not j.endswith("_abd")]
-            per = phase_means(t_g, imu_all[:, [names.index(j) for j in flex_all]],
-                              [(e.start_s, e.end_s) for e in rec.events if e.name == phase])
+            # phase means of every DoF, then the columns (not the columns of every sample first)
+            per = phase_means(t_g, imu_all, [(e.start_s, e.end_s) for e in rec.events if e.name == phase])
+            per = per[:, [names.index(j) for j in flex_all]]
             r, s, r_dof, s_dof = repeatability(np.degrees(per))
             out[f"{key}_range_deg"], out[f"{key}_sd_deg"] = r, s
             out[f"{key}_per_dof"] = {"dofs": flex_all, "range_deg": r_dof.tolist(), "sd_deg": s_dof.tolist()}
@@ -427,7 +428,7 @@ class Evaluator:
             trials = [e for e in rec.events if e.name == "grasp" and e.label not in PAPER_EXCLUDED_GRASPS]
             phases = [(e.start_s, e.end_s) for e in trials]
             err, pose = static_errors(phase_means(t_o, opt[:, [OPTICAL_DOFS.index(d) for d in dofs]], phases),
-                                      phase_means(t_g, imu_all[:, [names.index(d) for d in dofs]], phases))
+                                      phase_means(t_g, imu_all, phases)[:, [names.index(d) for d in dofs]])
             err, pose = np.degrees(err), np.degrees(pose)
             out["static_dof_error_deg"] = float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
             out["static_pose_error_deg"] = float(np.nanmean(pose)) if np.isfinite(pose).any() else float("nan")
@@ -453,13 +454,24 @@ class Evaluator:
 
     def tune(self, filter_name: str, overrides: dict[str, object], rec_id: str, *, cancelled=None) -> dict:
         """The live-slider path: one filter with new gains on one recording — its traces and the
-        metrics that recording gives.  Everything else comes from the caches.  ``cancelled``: see
-        :meth:`orientations`."""
+        metrics that recording gives.  Everything else comes from the caches.  A filter with a
+        streamed form does the whole call as one job on the shared pool: concurrent calls are
+        served in their order, two at a time, instead of all contending for the interpreter at
+        once.  ``cancelled``: see :meth:`_run`."""
+        from handbench.kinematics.streamed import STREAMED
+
         params = make_params(filter_name, overrides)
         key = (filter_name, params, rec_id)
-        self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
-        out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
-               "traces": self.traces(filter_name, params, rec_id)}
+
+        def result() -> dict:
+            return {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
+                    "traces": self.traces(filter_name, params, rec_id)}
+
+        if self.method == "anatomical" and filter_name in STREAMED:
+            out = self._run(result, pooled=True, cancelled=cancelled, what=f"{filter_name} on {rec_id}")
+        else:
+            self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
+            out = result()
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
         with self._tuned_lock:  # tune calls run side by side (one thread per request)
             self._tuned[key] = None
@@ -487,10 +499,10 @@ class Evaluator:
         import numpy as np
 
         t, lo, w, optical = self._trace_grid(rec_id, rate_hz)
-        imu = self.imu_angles(filter_name, params, rec_id)
-        a = imu[lo]
+        dof_major = self.imu_angles(filter_name, params, rec_id).T  # the angles' own layout (a view)
+        a = dof_major[:, lo]
         doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
-               "imu_deg": np.degrees(a + (imu[lo + 1] - a) * w[:, None])}
+               "imu_deg": np.degrees(a + (dof_major[:, lo + 1] - a) * w).T}
         doc.update(optical)
         return doc
 

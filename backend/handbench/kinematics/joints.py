@@ -50,14 +50,17 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     return out[0].reshape(shape), out[1].reshape(shape) if abduction else None
 
 
+@njit(cache=True, inline="always")
+def _times(aw, ax, ay, az, rw, rx, ry, rz):  # pragma: no cover - compiled
+    """``a ⊗ r``."""
+    return (aw * rw - ax * rx - ay * ry - az * rz, aw * rx + ax * rw + ay * rz - az * ry,
+            aw * ry - ax * rz + ay * rw + az * rx, aw * rz + ax * ry - ay * rx + az * rw)
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def _decompose(aw, ax, ay, az, rw, rx, ry, rz, bw, bx, by, bz):  # pragma: no cover - compiled
-    """Flexion and abduction of ``(q_prox ⊗ rest)* ⊗ q_dist`` (the module docstring's formulas)."""
-    # p = q_prox ⊗ rest
-    pw = aw * rw - ax * rx - ay * ry - az * rz
-    px = aw * rx + ax * rw + ay * rz - az * ry
-    py = aw * ry - ax * rz + ay * rw + az * rx
-    pz = aw * rz + ax * ry - ay * rx + az * rw
+def _decompose(pw, px, py, pz, bw, bx, by, bz):  # pragma: no cover - compiled
+    """Flexion and abduction of ``p* ⊗ q_dist`` (the module docstring's formulas), ``p`` the
+    proximal orientation (times the distal segment's rest rotation, if it has one)."""
     # q_rel = p* ⊗ q_dist
     w = pw * bw + px * bx + py * by + pz * bz
     x = pw * bx - px * bw - py * bz + pz * by
@@ -71,28 +74,43 @@ def _decompose(aw, ax, ay, az, rw, rx, ry, rz, bw, bx, by, bz):  # pragma: no co
     return atan2(-r01, r00), atan2(-r12, r22)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair(a, b, r, fo, ao, rotated, abduction):  # pragma: no cover - compiled
+    """One segment pair over all samples; ``rotated`` and ``abduction`` are constants at every
+    call, so each of the four loops is compiled without their branches."""
+    for i in range(a.shape[1]):
+        pw, px, py, pz = a[0, i], a[1, i], a[2, i], a[3, i]
+        if rotated:
+            pw, px, py, pz = _times(pw, px, py, pz, r[0], r[1], r[2], r[3])
+        f, ab = _decompose(pw, px, py, pz, b[0, i], b[1, i], b[2, i], b[3, i])
+        fo[i] = f
+        if abduction:
+            ao[i] = ab
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
     """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``.
     ``qs`` is component-major ``(S, 4, N)`` and ``out`` DoF-major, so every load and store in the
     inner loop has unit stride and the loop vectorises.  (An offset into ``out`` stops the
-    vectorisation: 2.3× slower.)"""
-    n = qs.shape[2]
+    vectorisation: 2.3× slower.)  A pair without a rest rotation skips the product with the
+    identity (most pairs: 28 of the ≈ 130 operations per sample)."""
     for k in range(prox.shape[0]):
         a = qs[prox[k]]
         b = qs[dist[k]]
-        rw, rx, ry, rz = rest[k, 0], rest[k, 1], rest[k, 2], rest[k, 3]
+        r = rest[k]
         fo = out[flex_row[k]]
+        ao = out[max(abd_row[k], 0)]
+        rotated = not (r[0] == 1.0 and r[1] == 0.0 and r[2] == 0.0 and r[3] == 0.0)
         if abd_row[k] >= 0:
-            ao = out[abd_row[k]]
-            for i in range(n):
-                f, ab = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
-                fo[i] = f
-                ao[i] = ab
+            if rotated:
+                _pair(a, b, r, fo, ao, True, True)
+            else:
+                _pair(a, b, r, fo, ao, False, True)
+        elif rotated:
+            _pair(a, b, r, fo, ao, True, False)
         else:
-            for i in range(n):
-                f, _ = _decompose(a[0, i], a[1, i], a[2, i], a[3, i], rw, rx, ry, rz, b[0, i], b[1, i], b[2, i], b[3, i])
-                fo[i] = f
+            _pair(a, b, r, fo, ao, False, False)
 
 
 def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, references) -> np.ndarray:

@@ -45,22 +45,28 @@ def _kernel(gyr, acc, mag, q0, n_sensors, c, prox, dist, rest, flex_row, abd_row
     n, _, n_lanes = gyr.shape
     st = initial_state(q0)
     qb = np.empty((BLOCK, 4, n_lanes))  # a block as the filter leaves it: lane-major
-    no_b = np.empty((0, 3, n_lanes))
-    no_r = np.empty((0, n_lanes))
     qc = np.empty((n_sensors, 4, BLOCK))  # as the joint angles read it: component-major
     ob = np.full((out.shape[0], BLOCK), np.nan)  # and its angles (written at an offset into out,
     # the joint-angle loop would not vectorise); rows no pair writes stay NaN
-    for i0 in range(0, n, BLOCK):
-        m = min(BLOCK, n - i0)
-        advance(gyr, acc, mag, c, st, i0, i0 + m, qb, no_b, no_r, False)
-        if m < BLOCK:  # the last, short block
-            qc = np.empty((n_sensors, 4, m))
-            ob = np.full((out.shape[0], m), np.nan)
-        for s in range(n_sensors):
-            for j in range(4):
-                for i in range(m):
-                    qc[s, j, i] = qb[i, j, s]
-        _joint_angles(qc, prox, dist, rest, flex_row, abd_row, ob)
-        for r in range(out.shape[0]):
+    full = n - n % BLOCK
+    for i0 in range(0, full, BLOCK):
+        _block(gyr, acc, mag, c, st, i0, qb, qc, ob, prox, dist, rest, flex_row, abd_row, out)
+    if full < n:  # the last, short block: arrays of its own size (reassigning the ones above
+        # inside the loop would stop its inner loops from vectorising: ≈ 20 % slower)
+        _block(gyr, acc, mag, c, st, full, qb, np.empty((n_sensors, 4, n - full)),
+               np.full((out.shape[0], n - full), np.nan), prox, dist, rest, flex_row, abd_row, out)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
+    """Steps ``i0 … i0 + qc.shape[2] - 1``: filtered, turned component-major, decomposed, stored."""
+    m = qc.shape[2]
+    advance(gyr, acc, mag, c, st, i0, i0 + m, qb, qb[:0, :3], qb[:0, 0], False)
+    for s in range(qc.shape[0]):
+        for j in range(4):
             for i in range(m):
-                out[r, i0 + i] = ob[r, i]
+                qc[s, j, i] = qb[i, j, s]
+    _joint_angles(qc, prox, dist, rest, flex_row, abd_row, ob)
+    for r in range(out.shape[0]):
+        for i in range(m):
+            out[r, i0 + i] = ob[r, i]
