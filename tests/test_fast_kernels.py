@@ -14,7 +14,7 @@ from handbench.filters.madgwick import BLOCK
 from handbench.kinematics import quat_mul, quat_normalize, quat_to_matrix
 from handbench.kinematics._atan2 import atan2
 from handbench.kinematics.joints import JOINT_CHAIN, imu_joint_angles
-from handbench.metrics.paper import phase_means
+from handbench.metrics.paper import phase_means, repeatability
 
 
 @njit(error_model="numpy")
@@ -251,3 +251,39 @@ def test_prepared_inputs_run_as_the_arrays_do(name):
         run_filter(name, prepared, None, None, rate_hz=100.0, acc_rate_hz=100.0)
     with pytest.raises(ValueError, match="must be None"):
         run_filter(name, prepared, acc, None, rate_hz=200.0, acc_rate_hz=100.0)
+
+
+def test_repeatability_over_all_dofs_at_once_equals_each_dof_alone():
+    rng = np.random.default_rng(4)
+    v = rng.normal(size=(9, 12))
+    v[rng.random(v.shape) < 0.2] = np.nan
+    v[:, 3] = np.nan  # no phase with data
+    v[1:, 5] = np.nan  # one phase only
+    r, s, r_dof, s_dof = repeatability(v)
+    for j in range(v.shape[1]):
+        col = v[np.isfinite(v[:, j]), j]
+        if col.size < 2:
+            assert np.isnan(r_dof[j]) and np.isnan(s_dof[j])
+        else:
+            assert r_dof[j] == col.max() - col.min()
+            assert s_dof[j] == pytest.approx(col.std(ddof=1), rel=1e-14)
+    ok = np.isfinite(r_dof)
+    assert ok.sum() == 10 and r == pytest.approx(r_dof[ok].mean(), rel=1e-15) and s == pytest.approx(s_dof[ok].mean(), rel=1e-15)
+    with pytest.raises(ValueError, match="no DoF has two phases"):
+        repeatability(np.array([[1.0, np.nan], [np.nan, 2.0]]))
+
+
+def test_lerp_columns_equals_np_interp():
+    from handbench.kinematics.resample import lerp_columns
+
+    rng = np.random.default_rng(6)
+    t = np.cumsum(rng.uniform(0.004, 0.006, 500))
+    x = rng.normal(size=(3, 500))
+    grid = np.linspace(t[0], t[-1], 77)
+    lo = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, t.size - 2)
+    w = (grid - t[lo]) / (t[lo + 1] - t[lo])
+    got = lerp_columns(x, lo, w, scale=2.0)
+    for d in range(3):
+        np.testing.assert_allclose(got[d], 2.0 * np.interp(grid, t, x[d]), rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="positions must lie"):
+        lerp_columns(x, np.array([499]), np.array([0.5]))

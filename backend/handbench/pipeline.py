@@ -498,11 +498,12 @@ class Evaluator:
         kept per recording."""
         import numpy as np
 
+        from handbench.kinematics.resample import lerp_columns
+
         t, lo, w, optical = self._trace_grid(rec_id, rate_hz)
         dof_major = self.imu_angles(filter_name, params, rec_id).T  # the angles' own layout (a view)
-        a = dof_major[:, lo]
         doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
-               "imu_deg": np.degrees(a + (dof_major[:, lo + 1] - a) * w).T}
+               "imu_deg": lerp_columns(dof_major, lo, w, scale=180.0 / np.pi).T}
         doc.update(optical)
         return doc
 

@@ -220,7 +220,7 @@ def advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, extra):  # pragma: n
                 r = _lane_gradient(st, s, acc[j, 0, s], acc[j, 1, s], acc[j, 2, s], mag[j, 0, s], mag[j, 1, s],
                                    mag[j, 2, s], flux_scale)
                 if extra:
-                    out_r[i, s] = r
+                    out_r[i, s] = math.sqrt(r)  # only when asked: the streamed path has no use for it
             for s in range(n_lanes):
                 _lane_correct(st, s, gyr[i, 0, s], gyr[i, 1, s], gyr[i, 2, s], dta, dt, gain, bias_on, zeta)
         else:
@@ -265,7 +265,7 @@ def _lane_predict(st, s, gx, gy, gz, dt):  # pragma: no cover - compiled
 def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cover - compiled
     """The first half of lane ``s``'s step with an acc/mag sample (unit vectors ``â``, ``m̂``):
     the normalised gradient ``ŝ`` into ``st[7:11, s]`` (zero for no correction) and whether there is
-    one into ``st[11, s]``.  Returns ‖f‖.  No branches on the data: both sides are computed and one
+    one into ``st[11, s]``.  Returns ‖f‖² (NaN without an accelerometer sample).  No branches on the data: both sides are computed and one
     selected, so that the loop over lanes vectorises."""
     w, x, y, z = st[0, s], st[1, s], st[2, s], st[3, s]
     ok_acc = ax == ax  # â and m̂ come normalised, NaN where there is none (Lanes)
@@ -303,7 +303,7 @@ def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cov
     st[9, s] = sy / ns if ok else 0.0
     st[10, s] = sz / ns if ok else 0.0
     st[11, s] = 1.0 if ok else 0.0
-    return math.sqrt(r2) if ok_acc else np.nan
+    return r2 if ok_acc else np.nan
 
 
 @njit(cache=True, inline="always", error_model="numpy")

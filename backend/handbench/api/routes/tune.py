@@ -19,7 +19,7 @@ router = APIRouter(tags=["tune"])
 
 @router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
              responses=error_responses(400, 404, 422))
-async def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResult:
+async def tune(request: Request, session_id: str, body: TuneRequest) -> Response:
     store, jobs = request.app.state.store, request.app.state.jobs
     has_recording(found(store.session(session_id), "session", session_id, "session_id"), session_id, body.recording)
     gone = threading.Event()  # the client hung up (a slider's stale request, aborted by the dashboard)
@@ -33,14 +33,16 @@ async def tune(request: Request, session_id: str, body: TuneRequest) -> TuneResu
     return out
 
 
-def _tune(app, session_id: str, body: TuneRequest, cancelled) -> TuneResult:
+def _tune(app, session_id: str, body: TuneRequest, cancelled) -> Response:
     ev = app.state.jobs.evaluator(session_id)
     try:
         out = ev.tune(body.filter, body.params, body.recording, cancelled=cancelled)
     except ValueError as e:
         raise ApiError(422, "invalid_gain", str(e), "params") from None
     app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
-    return TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
+    result = TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
+    # encoded here, in the worker thread, once: not validated again and re-encoded on the event loop
+    return Response(result.model_dump_json(), media_type="application/json")
 
 
 async def _watch(request: Request, gone: threading.Event) -> None:
