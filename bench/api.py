@@ -52,17 +52,18 @@ def server_cpu_s(pid: int) -> float:
 
 
 def filter_alone_s(root: Path, rec: str) -> float:
-    """Fastest of 7 Madgwick runs (18 sensors, one thread) on a recording: this machine's speed
-    today, the yardstick for the service's cost per call."""
+    """Fastest of 7 runs of what a tune call computes first — Madgwick (18 sensors, one thread) and
+    the joint angles streamed from it — in this process: this machine's speed today, the yardstick
+    for the service's cost per call."""
     from handbench.filters import make_params
     from handbench.pipeline import Evaluator
 
     ev = Evaluator(root)
-    ev.orientations("madgwick", make_params("madgwick", {"beta": 0.5}), rec)  # compile, calibrate, check inputs
+    ev.imu_angles("madgwick", make_params("madgwick", {"beta": 0.5}), rec)  # compile, calibrate, check inputs
     best = float("inf")
     for i in range(7):
         t0 = time.perf_counter()
-        ev.orientations("madgwick", make_params("madgwick", {"beta": 0.01 + 0.01 * i}), rec)
+        ev.imu_angles("madgwick", make_params("madgwick", {"beta": 0.01 + 0.01 * i}), rec)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -124,8 +125,8 @@ def main() -> None:
         cpu_per_call = (server_cpu_s(server.pid) - cpu0) / 20
         print(f"tune madgwick on {rec}, one client alone: median {1000 * statistics.median(alone):.0f} ms, "
               f"server CPU {1000 * cpu_per_call:.1f} ms per call (10 clients on {os.cpu_count()} cores wait "
-              f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms); the filter alone, in this process: "
-              f"{1000 * filter_s:.1f} ms, so a call costs {cpu_per_call / filter_s:.2f}× the filter")
+              f"≥ {1000 * 10 * cpu_per_call / os.cpu_count():.0f} ms); Madgwick and its joint angles alone, in this "
+              f"process: {1000 * filter_s:.1f} ms, so a call costs {cpu_per_call / filter_s:.2f}× that")
         with ThreadPoolExecutor(max_workers=10) as ex:
             per_client = -(-args.requests // 10)
             lat = sorted(x for xs in ex.map(client, [20 + k * per_client for k in range(10)], [per_client] * 10)

@@ -43,7 +43,7 @@ from numba import njit
 from handbench.filters._common import FilterResult, Prepared, check_gain, prepare_inputs
 from handbench.filters._linalg import rot
 
-__all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "gains", "initial_state", "advance"]
+__all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "lane_sources", "gains", "initial_state", "advance"]
 
 
 @dataclass(frozen=True)
@@ -102,19 +102,19 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
 
     Returns
     -------
-    FilterResult with NWU quaternions, the bias estimate ``ω_b`` and ``‖f‖`` per correction (all
-    three strided views of the kernel's buffers: quaternions component-major, the rest lane-major).
+    FilterResult with NWU quaternions (a strided view of a component-major buffer), the bias
+    estimate ``ω_b`` and ``‖f‖`` per correction.
     """
     if not isinstance(params, MadgwickParams):
         raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
-    ln = lanes(p)
-    n, _, n_lanes = ln.gyr.shape
-    out_q = np.empty((ln.n_sensors, 4, n))  # component-major: the joint-angle kernels read it with unit stride
-    out_b = np.empty((n, 3, n_lanes))
-    out_r = np.empty((n, n_lanes))
-    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, gains(params, p), out_q, out_b, out_r)
-    q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b.transpose(2, 0, 1)[:ln.n_sensors], out_r.T[:ln.n_sensors])
+    s, n, _ = p.gyr.shape
+    src = lane_sources(s)
+    out_q = np.empty((s, 4, n))  # component-major: the joint-angle kernels read it with unit stride
+    out_b = np.empty((s, n, 3))
+    out_r = np.empty((s, n))
+    _kernel(p.gyr, p.acc, p.mag, np.ascontiguousarray(p.q0[src].T), src, gains(params, p), out_q, out_b, out_r)
+    q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
                         params=params, estimates_bias=params.zeta > 0)
 
@@ -123,7 +123,9 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
 # step is a latency chain (the update, its norm, a square root, a division) that leaves most of
 # the core idle; across sensors the steps are independent, and the same arithmetic on W lanes at
 # a time is one vector instruction.  The inputs are laid out lane-major — ``(N, 3, L)``: step i
-# of every sensor side by side — once per recording (:func:`lanes`).  Each lane's arithmetic is
+# of every sensor side by side — block by block as the filter goes (:func:`madgwick`), or once
+# for a recording that is run many times (:func:`lanes`, the live-tuning path); acc and mag are
+# normalised in that layout step, as they do not depend on the state.  Each lane's arithmetic is
 # the scalar step's, operation for operation, so the results are the same bits as one sensor at
 # a time (the tests check this against a plain-Python step); where the scalar step branches on
 # one sensor's data (no accelerometer or magnetometer sample, a zero gradient), the lanes compute
@@ -146,27 +148,44 @@ class Lanes:
     n_sensors: int
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    """``v / ‖v‖`` (eqs. 25, 29 take unit vectors), NaN where ‖v‖ is zero or NaN; the scalar
-    operations of the step, in its order, so the same bits."""
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    n = np.sqrt(x * x + y * y + z * z)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = v / n[..., None]
-    u[~((n > 0.0) & (n == n))] = np.nan
-    return u
+def lane_sources(n_sensors: int) -> np.ndarray:
+    """The sensor each lane runs: every sensor once, then sensor 0 up to a multiple of W."""
+    return np.concatenate([np.arange(n_sensors), np.zeros(-n_sensors % W, dtype=np.int64)])
 
 
 def lanes(p: Prepared) -> Lanes:
-    """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it."""
+    """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it —
+    for inputs run many times (live tuning); :func:`madgwick` lays out each block as it goes."""
     def make() -> Lanes:
-        s = p.gyr.shape[0]
-        src = np.concatenate([np.arange(s), np.zeros(-s % W, dtype=np.int64)])
-        return Lanes(gyr=np.ascontiguousarray(p.gyr[src].transpose(1, 2, 0)),
-                     acc=np.ascontiguousarray(_unit(p.acc[src]).transpose(1, 2, 0)),
-                     mag=np.ascontiguousarray(_unit(p.mag[src]).transpose(1, 2, 0)),
-                     q0=np.ascontiguousarray(p.q0[src].T), n_sensors=s)
+        s, n, _ = p.gyr.shape
+        src = lane_sources(s)
+        m = p.acc.shape[1]
+        out = Lanes(gyr=np.empty((n, 3, src.size)), acc=np.empty((m, 3, src.size)), mag=np.empty((m, 3, src.size)),
+                    q0=np.ascontiguousarray(p.q0[src].T), n_sensors=s)
+        _lay_out(p.gyr, src, 0, n, False, out.gyr)
+        _lay_out(p.acc, src, 0, m, True, out.acc)
+        _lay_out(p.mag, src, 0, m, True, out.mag)
+        return out
     return p.derived("madgwick.lanes", make)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _lay_out(v, src, lo, hi, unit, out):  # pragma: no cover - compiled
+    """``out[i - lo, :, l] = v[src[l], i]`` for ``lo ≤ i < hi``: (S, N, 3) → lane-major; with
+    ``unit``, divided by its norm (eqs. 25, 29 take unit vectors) and NaN where the norm is zero or
+    NaN — the scalar step's operations, in its order, so the same bits."""
+    for i in range(lo, hi):
+        for lane in range(src.shape[0]):
+            x, y, z = v[src[lane], i, 0], v[src[lane], i, 1], v[src[lane], i, 2]
+            if unit:
+                nv = math.sqrt(x * x + y * y + z * z)
+                if nv > 0.0 and nv == nv:
+                    x, y, z = x / nv, y / nv, z / nv
+                else:
+                    x = y = z = np.nan
+            out[i - lo, 0, lane] = x
+            out[i - lo, 1, lane] = y
+            out[i - lo, 2, lane] = z
 
 
 def gains(params: MadgwickParams, p: Prepared) -> tuple:
@@ -177,17 +196,35 @@ def gains(params: MadgwickParams, p: Prepared) -> tuple:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _kernel(gyr, acc, mag, q0, c, out_q, out_b, out_r):  # pragma: no cover - compiled
-    n, _, n_lanes = gyr.shape
+def _kernel(gyr, acc, mag, q0, src, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+    """One call's run: each block's inputs laid out lane-major in small buffers (they stay in the
+    cache; a whole recording's would be written to memory and read back), filtered, and its
+    results written sensor-major."""
+    n = gyr.shape[1]
+    m = acc.shape[1]
+    k = c[0]
+    n_lanes = src.shape[0]
     st = initial_state(q0)
+    gb = np.empty((BLOCK, 3, n_lanes))
+    ab = np.empty((BLOCK // k + 1, 3, n_lanes))
+    mb = np.empty((BLOCK // k + 1, 3, n_lanes))
     qb = np.empty((BLOCK, 4, n_lanes))
+    bb = np.empty((BLOCK, 3, n_lanes))
+    rb = np.empty((BLOCK, n_lanes))
     for i0 in range(0, n, BLOCK):
         i1 = min(i0 + BLOCK, n)
-        advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, True)
-        for s in range(out_q.shape[0]):  # the block, component-major
-            for j in range(4):
-                for i in range(i1 - i0):
+        j0, j1 = -(-i0 // k), min(-(-i1 // k), m)  # the acc/mag samples that arrive in the block
+        _lay_out(gyr, src, i0, i1, False, gb)
+        _lay_out(acc, src, j0, j1, True, ab)
+        _lay_out(mag, src, j0, j1, True, mb)
+        advance(gb, ab, mb, m, c, st, i0, i1, i0, j0, qb, bb, rb, True)
+        for s in range(out_q.shape[0]):
+            for i in range(i1 - i0):
+                for j in range(4):
                     out_q[s, j, i0 + i] = qb[i, j, s]
+                for j in range(3):
+                    out_b[s, i0 + i, j] = bb[i, j, s]
+                out_r[s, i0 + i] = rb[i, s]
 
 
 @njit(cache=True, nogil=True)
@@ -200,13 +237,13 @@ def initial_state(q0):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, extra):  # pragma: no cover - compiled
-    """Gyro steps ``i0 … i1-1`` of every lane: the state ``st`` moves on, step ``i``'s quaternions go
-    to ``qb[i - i0]`` (4, L) and, when ``extra``, its bias to ``out_b[i]`` (3, L) and ``‖f‖`` (NaN
-    without a correction) to ``out_r[i]`` (L)."""
+def advance(gyr, acc, mag, m_acc, c, st, i0, i1, g0, a0, qb, out_b, out_r, extra):  # pragma: no cover - compiled
+    """Gyro steps ``i0 … i1-1`` of every lane (of ``m_acc`` acc/mag samples in all): the state
+    ``st`` moves on, step ``i``'s quaternions go to ``qb[i - i0]`` (4, L) and, when ``extra``, its
+    bias to ``out_b[i - i0]`` (3, L) and ``‖f‖`` (NaN without a correction) to ``out_r[i - i0]``
+    (L).  The lane-major inputs hold gyro samples from ``g0`` and acc/mag samples from ``a0``."""
     k, dt, beta, zeta, beta_startup, n_startup, flux_scale = c
     n_lanes = gyr.shape[2]
-    m_acc = acc.shape[0]
     dta = k * dt
     for i in range(i0, i1):
         j = i // k
@@ -216,19 +253,21 @@ def advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, extra):  # pragma: n
             bias_on = zeta > 0.0 and not startup
             # in two passes over the lanes: each pass's chain is short enough for the core to
             # overlap several lanes' (one pass: ≈ 15 % slower)
+            ja, ig = j - a0, i - g0
             for s in range(n_lanes):
-                r = _lane_gradient(st, s, acc[j, 0, s], acc[j, 1, s], acc[j, 2, s], mag[j, 0, s], mag[j, 1, s],
-                                   mag[j, 2, s], flux_scale)
+                r = _lane_gradient(st, s, acc[ja, 0, s], acc[ja, 1, s], acc[ja, 2, s], mag[ja, 0, s], mag[ja, 1, s],
+                                   mag[ja, 2, s], flux_scale)
                 if extra:
-                    out_r[i, s] = math.sqrt(r)  # only when asked: the streamed path has no use for it
+                    out_r[i - i0, s] = math.sqrt(r)  # only when asked: the streamed path has no use for it
             for s in range(n_lanes):
-                _lane_correct(st, s, gyr[i, 0, s], gyr[i, 1, s], gyr[i, 2, s], dta, dt, gain, bias_on, zeta)
+                _lane_correct(st, s, gyr[ig, 0, s], gyr[ig, 1, s], gyr[ig, 2, s], dta, dt, gain, bias_on, zeta)
         else:
+            ig = i - g0
             for s in range(n_lanes):
-                _lane_predict(st, s, gyr[i, 0, s], gyr[i, 1, s], gyr[i, 2, s], dt)
+                _lane_predict(st, s, gyr[ig, 0, s], gyr[ig, 1, s], gyr[ig, 2, s], dt)
             if extra:
                 for s in range(n_lanes):
-                    out_r[i, s] = np.nan
+                    out_r[i - i0, s] = np.nan
         for s in range(n_lanes):
             qb[i - i0, 0, s] = st[0, s]
             qb[i - i0, 1, s] = st[1, s]
@@ -236,9 +275,9 @@ def advance(gyr, acc, mag, c, st, i0, i1, qb, out_b, out_r, extra):  # pragma: n
             qb[i - i0, 3, s] = st[3, s]
         if extra:
             for s in range(n_lanes):
-                out_b[i, 0, s] = st[4, s]
-                out_b[i, 1, s] = st[5, s]
-                out_b[i, 2, s] = st[6, s]
+                out_b[i - i0, 0, s] = st[4, s]
+                out_b[i - i0, 1, s] = st[5, s]
+                out_b[i - i0, 2, s] = st[6, s]
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -61,7 +61,7 @@ def _kernel(gyr, acc, mag, q0, n_sensors, c, prox, dist, rest, flex_row, abd_row
 def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, prox, dist, rest, flex_row, abd_row, out):  # pragma: no cover - compiled
     """Steps ``i0 … i0 + qc.shape[2] - 1``: filtered, turned component-major, decomposed, stored."""
     m = qc.shape[2]
-    advance(gyr, acc, mag, c, st, i0, i0 + m, qb, qb[:0, :3], qb[:0, 0], False)
+    advance(gyr, acc, mag, acc.shape[0], c, st, i0, i0 + m, 0, 0, qb, qb[:0, :3], qb[:0, 0], False)
     for s in range(qc.shape[0]):
         for j in range(4):
             for i in range(m):

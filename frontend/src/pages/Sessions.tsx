@@ -65,8 +65,8 @@ export function SessionsPage() {
       setRun(r);
       const end = await followRun(r.id, setRun);
       if (end.status !== "done") throw new Error(`processing ${end.status}: ${end.error ?? ""}`);
+      await load();  // the list has the new session when "processed" shows
       setDone(s);
-      await load();
     } catch (e) {
       setError(e instanceof Error ? e.message : String(e));
       await load();
