@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -157,6 +158,7 @@ class Evaluator:
         self._offset: dict = {}
         self._baseline = None
         self._grids: dict = {}
+        self._pairs: dict = {}  # recording → its JointPairs
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
         self._tuned_lock = threading.Lock()
@@ -266,12 +268,23 @@ class Evaluator:
         with ThreadPoolExecutor(max_workers=2) as ex:
             list(ex.map(lambda j: self.orientations(*j), todo))
 
+    @cached_property
     def _rest(self) -> dict:
         """Each sensor's segment rest rotation in its proximal segment's frame, where it is not the
         identity (the thumb metacarpal's in the hand model)."""
         m = self.model
         return {s: m.segment_rest[m.sensor_segment[i]] for i, s in enumerate(m.sensor_names)
                 if abs(m.segment_rest[m.sensor_segment[i]][0]) < 1.0 - 1e-12}
+
+    def _joint_pairs(self, rec_id: str):
+        """The anatomical decomposition's segment pairs for the recording's sensors (kept)."""
+        from handbench.kinematics.joints import JointPairs
+
+        found = self._pairs.get(rec_id)
+        if found is None:
+            found = self._pairs.setdefault(rec_id, JointPairs.of(self.glove(rec_id).sensors, self.model.joint_names,
+                                                                 self._rest))
+        return found
 
     def imu_angles(self, filter_name: str, params, rec_id: str, *, pooled: bool = False, cancelled=None):
         """Joint angles ``(N, DoFs)`` (rad) of one filter run.  A filter with a streamed form
@@ -285,16 +298,14 @@ class Evaluator:
         if found is None:
             streamed = STREAMED.get(filter_name) if self.method == "anatomical" else None
             if streamed is not None and key not in self._orient:
-                from handbench.kinematics.joints import JointPairs
-
-                pairs = JointPairs.of(self.glove(rec_id).sensors, self.model.joint_names, self._rest())
+                pairs = self._joint_pairs(rec_id)
                 self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
                 inputs = self.prepared(rec_id)
                 found = self._run(lambda: streamed(inputs, params, pairs), pooled=pooled, cancelled=cancelled,
                                   what=f"{filter_name} on {rec_id}")
             else:
                 q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
-                found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest())
+                found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest)
             self._angles[key] = found
         return found
 

@@ -79,3 +79,16 @@ def d_rot(w, x, y, z, vx, vy, vz, out, row):  # pragma: no cover - compiled
     out[row + 0, 3] = 2.0 * (-z * vx - w * vy + x * vz)
     out[row + 1, 3] = 2.0 * (w * vx - z * vy + y * vz)
     out[row + 2, 3] = 2.0 * (x * vx + y * vy + z * vz)
+
+
+@njit(cache=True, inline="always")
+def integrate(w, x, y, z, gx, gy, gz, hdt, dw, dx, dy, dz):  # pragma: no cover - compiled
+    """``normalise(q + hdt · q ⊗ [0, ω] − d)``: one step of the quaternion kinematics with
+    ``hdt = Δt / 2``, less a correction ``d`` (Madgwick's β ŝ Δt; zero for gyro integration alone —
+    ``v − 0.0`` is ``v``, bit for bit)."""
+    nw = w + hdt * (-x * gx - y * gy - z * gz) - dw
+    nx = x + hdt * (w * gx + y * gz - z * gy) - dx
+    ny = y + hdt * (w * gy - x * gz + z * gx) - dy
+    nz = z + hdt * (w * gz + x * gy - y * gx) - dz
+    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    return nw / nq, nx / nq, ny / nq, nz / nq

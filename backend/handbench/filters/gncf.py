@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, check_gain, prepare_inputs
-from handbench.filters._linalg import chol_solve_inplace, d_rot, rot
+from handbench.filters._linalg import chol_solve_inplace, d_rot, integrate, rot
 
 __all__ = ["GNCFParams", "gncf"]
 
@@ -99,17 +99,8 @@ def _kernel(gyr, acc, mag, q0, k, dt, alpha, n_iter, out_q, out_r):  # pragma: n
             gx = gyr[si, i, 0]
             gy = gyr[si, i, 1]
             gz = gyr[si, i, 2]
-            hdt = 0.5 * dt
             # 1. gyro prediction from the last fused estimate
-            pw = w + hdt * (-x * gx - y * gy - z * gz)
-            px = x + hdt * (w * gx + y * gz - z * gy)
-            py = y + hdt * (w * gy - x * gz + z * gx)
-            pz = z + hdt * (w * gz + x * gy - y * gx)
-            nq = math.sqrt(pw * pw + px * px + py * py + pz * pz)
-            pw /= nq
-            px /= nq
-            py /= nq
-            pz /= nq
+            pw, px, py, pz = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt, 0.0, 0.0, 0.0, 0.0)
             res = np.nan
             j = i // k
             have_acc = False

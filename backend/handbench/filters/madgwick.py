@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, Prepared, check_gain, prepare_inputs
-from handbench.filters._linalg import rot
+from handbench.filters._linalg import integrate, rot
 
 __all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "lane_sources", "gains", "initial_state", "advance"]
 
@@ -287,17 +287,7 @@ def _lane_predict(st, s, gx, gy, gz, dt):  # pragma: no cover - compiled
     gx -= st[4, s]
     gy -= st[5, s]
     gz -= st[6, s]
-    hdt = 0.5 * dt
-    # the scalar step's "- gdt * s" is "- 0.0" here; x - 0.0 is x, bit for bit
-    nw = w + hdt * (-x * gx - y * gy - z * gz)
-    nx = x + hdt * (w * gx + y * gz - z * gy)
-    ny = y + hdt * (w * gy - x * gz + z * gx)
-    nz = z + hdt * (w * gz + x * gy - y * gx)
-    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    st[0, s] = nw / nq
-    st[1, s] = nx / nq
-    st[2, s] = ny / nq
-    st[3, s] = nz / nq
+    st[0, s], st[1, s], st[2, s], st[3, s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -363,17 +353,9 @@ def _lane_correct(st, s, gx, gy, gz, dta, dt, gain, bias_on, zeta):  # pragma: n
     gy -= bgy
     gz -= bgz
     # q̇ = ½ q ⊗ [0, ω_c] − β ŝ (eqs. 42-43)
-    hdt = 0.5 * dt
     gdt = (gain if ok else 0.0) * dta
-    nw = w + hdt * (-x * gx - y * gy - z * gz) - gdt * sw
-    nx = x + hdt * (w * gx + y * gz - z * gy) - gdt * sx
-    ny = y + hdt * (w * gy - x * gz + z * gx) - gdt * sy
-    nz = z + hdt * (w * gz + x * gy - y * gx) - gdt * sz
-    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    st[0, s] = nw / nq
-    st[1, s] = nx / nq
-    st[2, s] = ny / nq
-    st[3, s] = nz / nq
+    st[0, s], st[1, s], st[2, s], st[3, s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt,
+                                                       gdt * sw, gdt * sx, gdt * sy, gdt * sz)
     st[4, s] = bgx
     st[5, s] = bgy
     st[6, s] = bgz
