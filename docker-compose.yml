@@ -5,8 +5,11 @@
 #             (one viser server per open session inside the container, reached through the
 #             service's websocket proxy on the same port)
 #
-# Configuration through the environment (see README): HANDBENCH_ACCESS_TOKEN, HANDBENCH_CORS_ORIGIN,
-# HANDBENCH_MAX_UPLOAD_MB, HANDBENCH_PORT (the host port).
+# Configuration through the environment (see README): HANDBENCH_ACCESS_TOKEN (required: the service
+# listens on the network inside the container, and refuses to start without a token of ≥ 16
+# characters — e.g. `HANDBENCH_ACCESS_TOKEN=$(openssl rand -hex 24) docker compose up --build`, then
+# open http://localhost:8000/?token=…), HANDBENCH_ALLOWED_HOSTS (names besides localhost the service
+# is reached by), HANDBENCH_CORS_ORIGIN, HANDBENCH_MAX_UPLOAD_MB, HANDBENCH_PORT (the host port).
 services:
   frontend:
     build:
@@ -29,7 +32,8 @@ services:
       HANDBENCH_PORT: "8000"
       HANDBENCH_DATA_DIR: /data
       HANDBENCH_FRONTEND_DIR: /dashboard
-      HANDBENCH_ACCESS_TOKEN: ${HANDBENCH_ACCESS_TOKEN:-}
+      HANDBENCH_ACCESS_TOKEN: ${HANDBENCH_ACCESS_TOKEN:?set HANDBENCH_ACCESS_TOKEN to a secret of at least 16 characters, e.g. $(openssl rand -hex 24)}
+      HANDBENCH_ALLOWED_HOSTS: ${HANDBENCH_ALLOWED_HOSTS:-}
       HANDBENCH_CORS_ORIGIN: ${HANDBENCH_CORS_ORIGIN:-}
       HANDBENCH_MAX_UPLOAD_MB: ${HANDBENCH_MAX_UPLOAD_MB:-500}
     volumes:

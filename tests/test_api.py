@@ -42,7 +42,7 @@ def sample_zip():
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://localhost") as c:
         yield c
 
 
@@ -84,7 +84,7 @@ def test_bad_uploads_are_4xx_and_lose_nothing(client, sample_zip, tmp_path):
         z.writestr("../../evil.txt", "x")
         z.writestr("session.json", "{}")
     r = client.post("/api/sessions", files={"file": ("evil.zip", buf.getvalue(), "application/zip")})
-    assert r.status_code == 422 and "unsafe path" in r.json()["message"]
+    assert r.status_code == 422 and r.json()["message"] == "evil.zip: ../../evil.txt: unsafe entry: '..' in the path"
     # a session whose glove file is missing
     broken = tmp_path / "S01"
     shutil.copytree(SAMPLE_SESSION, broken)
@@ -180,7 +180,7 @@ def test_tune(client):
 def test_access_token_and_cors(tmp_path):
     app = create_app(Settings(data_dir=tmp_path, access_token="s3cret", cors_origin="http://localhost:5173",
                               import_sample=False))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://localhost") as c:
         r = c.get("/api/sessions")
         assert r.status_code == 401 and r.json()["code"] == "unauthorized"
         assert c.get("/api/sessions", headers={"Authorization": "Bearer wrong"}).status_code == 401

@@ -30,7 +30,7 @@ def setup(tmp_path_factory):
     sim = tmp_path_factory.mktemp("sim")
     paths = simulate_study(sim, 3, 33, "short", workers=2)
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data"), import_sample=False))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://localhost") as c:
         ids = [c.post("/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
                for p in paths]
         yield c, ids, paths

@@ -69,6 +69,8 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page = browser.new_page(viewport={"width": 1280, "height": 720}, accept_downloads=True)
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
+    # the Content-Security-Policy lets through everything the pages need (a refusal is logged)
+    page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
     page.goto(service + "/")
     page.get_by_role("heading", name="Sessions").wait_for()
     assert page.locator("[data-testid=sessions] tbody tr").count() == 1  # the bundled sample
@@ -89,14 +91,14 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     broken = tmp_path / "broken.zip"
     broken.write_bytes(b"PK\x03\x04 this is no zip")
     page.locator("[data-testid=zip-input]").set_input_files(str(broken))
-    page.wait_for_function("document.querySelector('[data-testid=upload-error]')?.innerText.includes('broken.zip')")
+    page.wait_for_function("() => document.querySelector('[data-testid=upload-error]')?.innerText.includes('broken.zip')")
     assert "is not a .zip file" in page.get_by_test_id("upload-error").inner_text()
 
     # a file dropped on the drop zone is checked the same way
     page.evaluate("""() => { const dt = new DataTransfer(); dt.items.add(new File([new Uint8Array([1, 2, 3])], 'notes.txt'));
         document.querySelector('[data-testid=dropzone]').dispatchEvent(
             new DragEvent('drop', {dataTransfer: dt, bubbles: true, cancelable: true})); }""")
-    page.wait_for_function("document.querySelector('[data-testid=upload-error]')?.innerText.includes('notes.txt')")
+    page.wait_for_function("() => document.querySelector('[data-testid=upload-error]')?.innerText.includes('notes.txt')")
     assert "is not a .zip file or a session folder" in page.get_by_test_id("upload-error").inner_text()
 
     # the sample session's folder through the page (a browser prefixes each path with the folder's name)
@@ -109,7 +111,7 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     z.write_bytes(zip_of(SAMPLE_SESSION))
     page.locator("[data-testid=zip-input]").set_input_files(str(z))
     page.get_by_test_id("run-progress").wait_for(timeout=30000)
-    page.wait_for_function("document.querySelectorAll('[data-testid=sessions] tbody tr').length === 3",
+    page.wait_for_function("() => document.querySelectorAll('[data-testid=sessions] tbody tr').length === 3",
                            timeout=180000)
     page.get_by_test_id("upload-done").wait_for()
     page.screenshot(path=str(ARTIFACTS / "sessions.png"), full_page=True)
@@ -187,6 +189,8 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     page = browser.new_page(viewport={"width": 1280, "height": 900})
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
+    # the Content-Security-Policy lets through everything the pages need (a refusal is logged)
+    page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
     page.goto(service + "/")
     page.get_by_role("link", name="Study").click()
     for sid in ids:

@@ -182,7 +182,7 @@ def test_zip_round_trip_and_zip_slip(session_dir, tmp_path):
     with zipfile.ZipFile(evil, "w") as f:
         f.writestr("../outside.txt", "x")
         f.writestr("session.json", "{}")
-    assert "unsafe path in zip" in issues_of(evil)
+    assert "unsafe entry: '..' in the path" in issues_of(evil)
     assert not (tmp_path.parent / "outside.txt").exists()
 
 

@@ -144,6 +144,50 @@ def test_viewer_routes_send_the_evaluators_angles(service):
     assert c.patch(f"/api/sessions/{sid}/viewer", json={"t_s": -1}).status_code == 422
 
 
+def test_visers_own_port_answers_only_the_proxy(service):
+    """viser's port is reachable by anything on the machine: without the scene's key (which only
+    the proxy sends) its page, assets and websocket are all refused."""
+    import websockets
+
+    from handbench.viewer.guard import HEADER
+
+    c, port, app = service
+    sid = c.get("/api/sessions").json()[0]["id"]
+    assert c.post(f"/api/sessions/{sid}/viewer", json={"recording": "static_grasps"}).status_code == 200
+    scene = app.state.viewers.get(sid)
+    direct = f"http://127.0.0.1:{scene.port}"
+    for path in ("/", "/index.html", "/favicon.ico"):
+        assert httpx.get(direct + path).status_code == 403
+        assert httpx.get(direct + path, headers={HEADER: "wrong"}).status_code == 403
+    assert httpx.get(direct + "/", headers={HEADER: scene.key}).status_code == 200  # the guard, not viser, refused
+
+    async def handshake(headers):
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{scene.port}", subprotocols=["viser-v1"],
+                                          additional_headers=headers, origin="http://evil.example"):
+                return 101
+        except websockets.exceptions.InvalidStatus as e:
+            return e.response.status_code
+
+    assert asyncio.run(handshake({})) == 403
+    assert asyncio.run(handshake({HEADER: "x" * len(scene.key)})) == 403
+    # through the proxy the page is served, and a path cannot send the key to another host
+    assert c.get(f"/viewer/{sid}/").status_code == 200
+    assert c.get(f"/viewer/{sid}//127.0.0.2:9/x").status_code == 404
+    assert c.get(f"/viewer/{sid}/a?b#c").status_code == 404
+    # a websocket to the proxy from another site is refused before it reaches viser
+    async def via_proxy(origin):
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{port}/viewer/{sid}", subprotocols=["viser-v1"],
+                                          additional_headers={"Cookie": "handbench_token=tok3n"}, origin=origin):
+                return 101
+        except websockets.exceptions.InvalidStatus as e:
+            return e.response.status_code
+
+    assert asyncio.run(via_proxy("http://evil.example")) == 403
+    assert asyncio.run(via_proxy(f"http://127.0.0.1:{port}")) == 101
+
+
 def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(service, tmp_path):
     from playwright.sync_api import sync_playwright
 

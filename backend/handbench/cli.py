@@ -340,9 +340,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from handbench.api.app import FRONTEND_DIST, create_app
+    from handbench.api.serving import serve
     from handbench.api.settings import Settings
 
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port), ("data_dir", args.data_dir)) if v is not None}
@@ -357,7 +356,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
               f"built — run scripts/setup", flush=True)
     if settings.access_token:
         print(f"  access token set: open {where}?token=…", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="warning")
+    serve(app, settings)
     return 0
 
 

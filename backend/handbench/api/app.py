@@ -16,7 +16,8 @@ from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
 from handbench.api.routes import filters, optimisations, runs, sessions, studies, tune, viewer
-from handbench.api.settings import Settings
+from handbench.api.security import Guard, allowed_hosts
+from handbench.api.settings import Settings, check_exposure
 from handbench.api.storage import Store
 from handbench.api.viewers import Viewers
 
@@ -28,6 +29,7 @@ FRONTEND_DIST = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
+    check_exposure(settings)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -50,7 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> dict:
         return {"status": "ok", "version": __version__}
 
-    if settings.access_token:
+    if settings.access_token:  # an empty token is no token (and refused beyond loopback)
         token = settings.access_token.encode()
 
         def matches(given: str) -> bool:
@@ -79,6 +81,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.cors_origin:
         app.add_middleware(CORSMiddleware, allow_origins=[settings.cors_origin], allow_methods=["*"],
                            allow_headers=["*"])
+    # outermost: Host allow-list, cross-site refusal, body limits, security headers
+    app.add_middleware(Guard, hosts=allowed_hosts(settings.allowed_hosts, settings.host),
+                       trusted_origins=(settings.cors_origin,) if settings.cors_origin else (),
+                       max_upload_bytes=settings.max_upload_mb * 1024 * 1024, max_body_bytes=settings.max_body_kb * 1024)
     dist = settings.frontend_dir or FRONTEND_DIST
     if (dist / "index.html").is_file():  # the dashboard, after every API route
         from fastapi.staticfiles import StaticFiles

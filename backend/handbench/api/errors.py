@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import logging
+import uuid
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -9,6 +12,8 @@ from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 __all__ = ["ApiError", "ErrorBody", "error_responses", "install_error_handlers"]
+
+log = logging.getLogger("handbench.api")
 
 
 class ErrorBody(BaseModel):
@@ -45,3 +50,12 @@ def install_error_handlers(app: FastAPI) -> None:
             code={400: "invalid_body", 404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
                 e.status_code, "http_error"),
             message=str(e.detail)).model_dump())
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, e: Exception):
+        # the last resort: a bug.  The client gets a reference, the log the traceback; no internals leave.
+        ref = uuid.uuid4().hex[:10]
+        log.error("unexpected error %s on %s %s", ref, request.method, request.url.path, exc_info=e)
+        return JSONResponse(status_code=500, content=ErrorBody(
+            code="internal_error", message=f"unexpected error (reference {ref}); the server's log has the details"
+        ).model_dump())

@@ -22,7 +22,7 @@ from handbench.io.c3d import MarkerData, read_c3d_many
 from handbench.model.hand import load_hand_model
 
 __all__ = ["RECORDING_KINDS", "GRASPS", "Event", "GloveData", "Recording", "Session", "SessionIssue",
-           "SessionError", "load_session", "open_session_path"]
+           "SessionError", "confined", "load_session", "named_files", "open_session_path", "parse_manifest"]
 
 FORMAT = "handbench-session"
 VERSION = 1
@@ -35,7 +35,14 @@ G = 9.80665
 _GYR = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 _ACC = {"m/s^2": 1.0, "g": G}
 _MAG = {"uT": 1.0, "nT": 1e-3, "mT": 1e3, "G": 100.0}
-MAX_ZIP_BYTES = 2 * 1024**3
+MAX_MANIFEST_BYTES = 4 * 1024**2
+MAX_JSON_DEPTH = 16
+MAX_NUMBER_DIGITS = 40
+MAX_RECORDINGS = 64
+MAX_EVENTS = 10_000  # per recording
+MAX_ID_CHARS = 128
+MAX_GYR_RATE_HZ = 10_000.0
+MAX_RATE_RATIO = 100
 
 
 @dataclass(frozen=True)
@@ -113,101 +120,198 @@ class Session:
         return tuple(r for r in self.recordings if r.kind == kind)
 
 
-def open_session_path(path: str | Path, workdir: str | Path) -> Path:
-    """The folder holding ``session.json``: ``path`` itself, or ``path`` (a ``.zip``) safely
-    extracted into ``workdir`` (no absolute paths, no ``..``, bounded total size)."""
+def open_session_path(path: str | Path, workdir: str | Path, *, name: str | None = None) -> Path:
+    """The folder holding ``session.json``: ``path`` itself, or the session in ``path`` (a
+    ``.zip``) extracted into ``workdir`` — only the manifest and the files it names, every name and
+    size checked (:mod:`handbench.io.archive`).  ``name`` is how problems call the file (the
+    user's own name for it, never a server path); default ``path``."""
+    from handbench.io.archive import ArchiveError, extract_session
+
     path = Path(path)
+    shown = name or str(path)
     if path.is_dir():
         return path
     if not path.is_file():
-        raise SessionError([SessionIssue(str(path), "path", "no such file or folder")])
+        raise SessionError([SessionIssue(shown, "path", "no such file or folder")])
     if not zipfile.is_zipfile(path):
-        raise SessionError([SessionIssue(str(path), "path", "neither a session folder nor a .zip file")])
-    dest = Path(workdir)
-    with zipfile.ZipFile(path) as z:
-        total = 0
-        for info in z.infolist():
-            name = info.filename
-            if name.startswith(("/", "\\")) or ".." in Path(name).parts or ":" in name:
-                raise SessionError([SessionIssue(str(path), name, "unsafe path in zip (absolute or '..')")])
-            total += info.file_size
-            if total > MAX_ZIP_BYTES:
-                raise SessionError([SessionIssue(str(path), "size", "zip expands to more than 2 GiB")])
-        z.extractall(dest)
-    manifests = sorted(dest.rglob("session.json"), key=lambda p: len(p.parts))
-    if not manifests:
-        raise SessionError([SessionIssue(str(path), "session.json", "no session.json in the zip")])
-    return manifests[0].parent
+        raise SessionError([SessionIssue(shown, "path", "neither a session folder nor a .zip file")])
+    try:
+        return extract_session(path, Path(workdir), read_manifest=lambda data: named_files(parse_manifest(data)))
+    except ArchiveError as e:
+        raise SessionError([SessionIssue(shown, e.field, e.problem)]) from None
 
 
-def load_session(path: str | Path, *, read_vicon: bool = True) -> Session:
-    """Load a session folder or ``.zip``; raises :class:`SessionError` listing every problem."""
+def parse_manifest(data: bytes) -> dict:
+    """``session.json``'s bytes as an object, strictly: at most :data:`MAX_MANIFEST_BYTES`, UTF-8,
+    standard JSON (no NaN or Infinity), numbers of at most :data:`MAX_NUMBER_DIGITS` characters and
+    finite, nesting at most :data:`MAX_JSON_DEPTH` deep.  Raises :class:`SessionError`."""
+    def bad(problem: str):
+        return SessionError([SessionIssue("session.json", "json", problem)])
+
+    if len(data) > MAX_MANIFEST_BYTES:
+        raise bad(f"{len(data) / 1e6:.1f} MB; a manifest may have at most {MAX_MANIFEST_BYTES // 1024**2} MiB")
+
+    def number(text: str):
+        if len(text) > MAX_NUMBER_DIGITS:
+            raise _NotJson(f"a number of {len(text)} characters (at most {MAX_NUMBER_DIGITS})")
+        v = float(text) if any(c in text for c in ".eE") else int(text)
+        if isinstance(v, float) and not math.isfinite(v):
+            raise _NotJson(f"the number {text[:20]} is out of range")
+        return v
+
+    def constant(text: str):
+        raise _NotJson(f"{text} is not a JSON number")
+
+    try:
+        man = json.loads(data.decode("utf-8"), parse_int=number, parse_float=number, parse_constant=constant)
+    except UnicodeDecodeError:
+        raise bad("not UTF-8 text") from None
+    except _NotJson as e:
+        raise bad(f"not valid JSON: {e}") from None
+    except RecursionError:
+        raise bad(f"nested deeper than {MAX_JSON_DEPTH} levels") from None
+    except json.JSONDecodeError as e:
+        raise bad(f"not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
+    if _depth(man) > MAX_JSON_DEPTH:
+        raise bad(f"nested deeper than {MAX_JSON_DEPTH} levels")
+    if not isinstance(man, dict):
+        raise bad("the manifest must be an object")
+    return man
+
+
+class _NotJson(ValueError):
+    pass
+
+
+def _depth(obj) -> int:
+    """Nesting depth of parsed JSON, without recursion (a hostile document may be deep)."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, (dict, list)):
+            deepest = max(deepest, d)
+            if d > MAX_JSON_DEPTH:
+                return d
+            stack.extend((v, d + 1) for v in (o.values() if isinstance(o, dict) else o))
+    return deepest
+
+
+def named_files(man: dict) -> list[str]:
+    """The files a manifest names (itself, glove and VICON of each recording), relative to its folder."""
+    recs = man.get("recordings")
+    out = ["session.json"]
+    for rec in recs if isinstance(recs, list) else []:
+        if isinstance(rec, dict):
+            out += [v for k in ("glove", "vicon") if isinstance(v := rec.get(k), str)]
+    return out
+
+
+def confined(root: Path, name) -> Path | None:
+    """``root / name`` when ``name`` is a relative path that stays inside ``root`` (no absolute
+    path, ``..`` or symlink out), else None.  Whether anything exists there is not looked at."""
+    from handbench.io.archive import check_name
+
+    if not isinstance(name, str) or check_name(name) is not None:
+        return None
+    target = root.joinpath(*[p for p in name.split("/") if p not in ("", ".")])
+    try:
+        if not target.resolve().is_relative_to(root.resolve()):
+            return None
+    except (OSError, RuntimeError, ValueError):
+        return None
+    return target
+
+
+def load_session(path: str | Path, *, read_vicon: bool = True, name: str | None = None) -> Session:
+    """Load a session folder or ``.zip``; raises :class:`SessionError` listing every problem
+    (``name``: how they call the zip, default its path)."""
     path = Path(path)
     if path.is_file() and zipfile.is_zipfile(path):
         tmp = tempfile.mkdtemp(prefix="handbench-session-")
         try:
-            root = open_session_path(path, tmp)
+            root = open_session_path(path, tmp, name=name)
             return _load_folder(root, read_vicon=read_vicon)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-    return _load_folder(open_session_path(path, "."), read_vicon=read_vicon)
+    return _load_folder(open_session_path(path, ".", name=name), read_vicon=read_vicon)
 
 
 def _load_folder(root: Path, *, read_vicon: bool) -> Session:
     issues: list[SessionIssue] = []
     mpath = root / "session.json"
     if not mpath.is_file():
-        raise SessionError([SessionIssue(str(root), "session.json", "missing manifest")])
-    try:
-        man = json.loads(mpath.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SessionError([SessionIssue("session.json", "json", f"not valid JSON ({e})")]) from None
-    if not isinstance(man, dict):
-        raise SessionError([SessionIssue("session.json", "json", "the manifest must be an object")])
+        raise SessionError([SessionIssue("session.json", "file", "missing manifest")])
+    if mpath.stat().st_size > MAX_MANIFEST_BYTES:
+        raise SessionError([SessionIssue("session.json", "json", f"larger than {MAX_MANIFEST_BYTES // 1024**2} MiB")])
+    man = parse_manifest(mpath.read_bytes())
 
     def need(obj, key, typ, where):
         v = obj.get(key) if isinstance(obj, dict) else None
         if not isinstance(v, typ) or isinstance(v, bool) and typ is not bool:
             issues.append(SessionIssue("session.json", f"{where}{key}",
-                                       f"required, must be {getattr(typ, '__name__', typ)}"))
+                                       f"required, must be {_TYPE_NAMES.get(typ, getattr(typ, '__name__', typ))}"))
+            return None
+        return v
+
+    def name_of(obj, key, where, *, required=True):
+        """A short identifier string (subject, recording id)."""
+        v = need(obj, key, str, where) if required else obj.get(key)
+        if v is None:
+            return None
+        if not isinstance(v, str) or not 0 < len(v) <= MAX_ID_CHARS or any(ord(c) < 32 for c in v):
+            issues.append(SessionIssue("session.json", f"{where}{key}",
+                                       f"must be 1–{MAX_ID_CHARS} characters without control characters"))
             return None
         return v
 
     if man.get("format") != FORMAT:
         issues.append(SessionIssue("session.json", "format", f"must be {FORMAT!r}"))
     if man.get("version") != VERSION:
-        issues.append(SessionIssue("session.json", "version", f"unsupported version {man.get('version')!r} (expected {VERSION})"))
+        issues.append(SessionIssue("session.json", "version", f"unsupported version {_show(man.get('version'))} (expected {VERSION})"))
     subj = man.get("subject") if isinstance(man.get("subject"), dict) else {}
-    sid = need(subj, "id", str, "subject.")
+    sid = name_of(subj, "id", "subject.")
     hl = need(subj, "hand_length_m", (int, float), "subject.")
     if hl is not None and not 0.10 <= hl <= 0.30:
-        issues.append(SessionIssue("session.json", "subject.hand_length_m", f"{hl} m is not a human hand length (0.10–0.30 m)"))
+        issues.append(SessionIssue("session.json", "subject.hand_length_m", f"{_show(hl)} m is not a human hand length (0.10–0.30 m)"))
         hl = None
     hand = subj.get("handedness")
     if hand != "right":
         issues.append(SessionIssue("session.json", "subject.handedness",
-                                   f"{hand!r}: only right-hand gloves are supported (the model is a right hand)"))
+                                   f"{_show(hand)}: only right-hand gloves are supported (the model is a right hand)"))
     glove = man.get("glove") if isinstance(man.get("glove"), dict) else {}
     model = load_hand_model(hl or 0.194)
     sensors = need(glove, "sensors", list, "glove.") or []
-    unknown = [s for s in sensors if s not in model.sensor_names]
+    if any(not isinstance(x, str) for x in sensors):
+        issues.append(SessionIssue("session.json", "glove.sensors", "must be a list of sensor names (strings)"))
+        sensors = []
+    elif "sensors" in glove and not sensors:
+        issues.append(SessionIssue("session.json", "glove.sensors", "lists no sensor"))
+    unknown = [x for x in sensors if x not in model.sensor_names]
     if unknown:
         issues.append(SessionIssue("session.json", "glove.sensors",
-                                   f"unknown sensor(s) {', '.join(map(str, unknown))}; the hand model has {', '.join(model.sensor_names)}"))
+                                   f"unknown sensor(s) {', '.join(u[:40] for u in unknown[:5])}; the hand model has {', '.join(model.sensor_names)}"))
     if len(set(sensors)) != len(sensors):
         issues.append(SessionIssue("session.json", "glove.sensors", "a sensor is listed twice"))
     mags = glove.get("magnetometers", [])
-    if not isinstance(mags, list) or any(m not in sensors for m in mags):
+    if not isinstance(mags, list) or any(not isinstance(m, str) or m not in sensors for m in mags):
         issues.append(SessionIssue("session.json", "glove.magnetometers", "must list sensors from glove.sensors"))
         mags = []
     gr = need(glove, "gyr_rate_hz", (int, float), "glove.")
     ar = need(glove, "acc_rate_hz", (int, float), "glove.")
     k = None
+    for key, rate in (("gyr_rate_hz", gr), ("acc_rate_hz", ar)):
+        if rate is not None and not 0 < rate <= MAX_GYR_RATE_HZ:
+            issues.append(SessionIssue("session.json", f"glove.{key}", f"{_show(rate)} Hz: must be positive and at most "
+                                                                       f"{MAX_GYR_RATE_HZ:g} Hz"))
+            gr = None if key == "gyr_rate_hz" else gr
+            ar = None if key == "acc_rate_hz" else ar
     if gr and ar:
-        if gr <= 0 or ar <= 0 or abs(gr / ar - round(gr / ar)) > 1e-9 or round(gr / ar) < 1:
-            issues.append(SessionIssue("session.json", "glove.acc_rate_hz", "gyr_rate_hz must be a whole multiple of acc_rate_hz"))
+        ratio = gr / ar
+        if abs(ratio - round(ratio)) > 1e-9 or not 1 <= round(ratio) <= MAX_RATE_RATIO:
+            issues.append(SessionIssue("session.json", "glove.acc_rate_hz",
+                                       f"gyr_rate_hz must be a whole multiple (1–{MAX_RATE_RATIO}×) of acc_rate_hz"))
         else:
-            k = int(round(gr / ar))
+            k = int(round(ratio))
     units = glove.get("units") if isinstance(glove.get("units"), dict) else {}
     conv = {}
     for key, table in (("gyr", _GYR), ("acc", _ACC), ("mag", _MAG)):
@@ -218,36 +322,44 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
     recs = man.get("recordings")
     if not isinstance(recs, list) or not recs:
         raise SessionError([SessionIssue("session.json", "recordings", "required, a non-empty list")])
+    if len(recs) > MAX_RECORDINGS:
+        raise SessionError([SessionIssue("session.json", "recordings", f"{len(recs)} recordings; at most {MAX_RECORDINGS}")])
     recordings = []
     seen = set()
     expected_markers = set(model.marker_names)
     for ri, rec in enumerate(recs):
         where = f"recordings[{ri}]."
-        rid = need(rec, "id", str, where)
+        rid = name_of(rec, "id", where)
         kind = need(rec, "kind", str, where)
         gfile = need(rec, "glove", str, where)
         if rid in seen:
             issues.append(SessionIssue("session.json", f"{where}id", f"duplicate recording id {rid!r}"))
         seen.add(rid)
         if kind is not None and kind not in RECORDING_KINDS:
-            issues.append(SessionIssue("session.json", f"{where}kind", f"unknown kind {kind!r}; one of {', '.join(RECORDING_KINDS)}"))
-        if None in (rid, kind, gfile):
-            continue
-        n_before = len(issues)
-        gdata = _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues)
-        events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
-        vfile = rec.get("vicon")
+            issues.append(SessionIssue("session.json", f"{where}kind", f"unknown kind {_show(kind)}; one of {', '.join(RECORDING_KINDS)}"))
+        gpath = confined(root, gfile) if gfile is not None else None
+        if gfile is not None and gpath is None:
+            issues.append(SessionIssue("session.json", f"{where}glove", _OUTSIDE))
+        vfile = rec.get("vicon") if isinstance(rec, dict) else None
+        vpath = None
         if vfile is not None:
             if not isinstance(vfile, str):
                 issues.append(SessionIssue("session.json", f"{where}vicon", "must be a file name or null"))
-            elif not (root / vfile).is_file():
-                issues.append(SessionIssue(vfile, "file", "missing file"))
+            elif (vpath := confined(root, vfile)) is None:
+                issues.append(SessionIssue("session.json", f"{where}vicon", _OUTSIDE))
+            elif not vpath.is_file():
+                issues.append(SessionIssue(_show_name(vfile), "file", "missing file"))
+        if None in (rid, kind, gpath):
+            continue
+        n_before = len(issues)
+        gdata = _read_glove(gpath, _show_name(gfile), sensors, mags, gr, ar, k, conv, issues)
+        events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
         if len(issues) == n_before and gdata is not None:
             recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=None, events=events,
                                         glove_file=gfile, vicon_file=vfile))
     if read_vicon and not issues:  # all C3D files at once, each parsed in its own process
         with_vicon = [i for i, r in enumerate(recordings) if r.vicon_file]
-        data = read_c3d_many([root / recordings[i].vicon_file for i in with_vicon])
+        data = read_c3d_many([confined(root, recordings[i].vicon_file) for i in with_vicon])
         for i, v in zip(with_vicon, data):
             vf = recordings[i].vicon_file
             if isinstance(v, ValueError):
@@ -264,6 +376,20 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
                    recordings=tuple(recordings), manifest=man)
 
 
+_OUTSIDE = "must be a relative path inside the session folder (no absolute path, no '..')"
+_TYPE_NAMES = {str: "a string", list: "a list", (int, float): "a number", int: "a whole number"}
+
+
+def _show(value, limit: int = 40) -> str:
+    """A value from the user's manifest, quoted and cut short for a message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def _show_name(name: str) -> str:
+    return name if len(name) <= 80 else name[:60] + "…" + name[-10:]
+
+
 def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
     """``(factor, is_counts)``: SI value = raw × factor."""
     where = f"glove.units.{key}"
@@ -275,12 +401,12 @@ def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
         return table[unit], False
     if unit == "counts":
         fs, fsu = spec.get("full_scale"), spec.get("full_scale_unit")
-        if not isinstance(fs, (int, float)) or fs <= 0 or fsu not in table:
+        if not isinstance(fs, (int, float)) or isinstance(fs, bool) or not 0 < fs < 1e9 or fsu not in table:
             issues.append(SessionIssue("session.json", where,
                                        f"counts need a positive full_scale and a full_scale_unit in {', '.join(table)}"))
             return None
         return fs * table[fsu] / 32768.0, True
-    issues.append(SessionIssue("session.json", where, f"unknown unit {unit!r}; one of counts, {', '.join(table)}"))
+    issues.append(SessionIssue("session.json", where, f"unknown unit {_show(unit)}; one of counts, {', '.join(table)}"))
     return None
 
 
@@ -294,24 +420,48 @@ def _read_table(path: Path):
     import pandas as pd
 
     if path.suffix.lower() == ".csv":
-        return pd.read_csv(path)
+        return pd.read_csv(path, low_memory=False)
     if path.suffix.lower() == ".parquet":
         return pd.read_parquet(path)
     raise ValueError("glove files must be .csv or .parquet")
 
 
-def _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveData | None:
-    path = root / gfile
+def _unreadable(path: Path, e: Exception) -> str:
+    """Why a glove table could not be read, in the user's terms (no library text, no paths)."""
+    import re
+
+    kind = "CSV" if path.suffix.lower() == ".csv" else "Parquet" if path.suffix.lower() == ".parquet" else None
+    if kind is None:
+        return "glove files must be .csv or .parquet"
+    line = re.search(r"line (\d+)", str(e))
+    if kind == "CSV" and line:
+        return f"not a readable CSV table (line {line.group(1)} does not fit the header's columns)"
+    if isinstance(e, UnicodeDecodeError):
+        return f"not a readable {kind} table (not UTF-8 text)"
+    return f"not a readable {kind} table"
+
+
+def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveData | None:
+    """``path``: the table (already confined to the session folder); ``gfile``: its name in messages."""
+    import pandas as pd
+
     if not path.is_file():
         issues.append(SessionIssue(gfile, "file", "missing file"))
         return None
     try:
         df = _read_table(path)
     except Exception as e:  # pandas/pyarrow raise many types on a broken file
-        issues.append(SessionIssue(gfile, "file", f"not a readable table ({type(e).__name__}: {e})"))
+        issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
         return None
     n_before = len(issues)
-    cols = set(df.columns)
+    names = [c for c in df.columns]
+    if any(not isinstance(c, str) for c in names):
+        issues.append(SessionIssue(gfile, "columns", "column names must be text"))
+        return None
+    if len(set(names)) != len(names):
+        issues.append(SessionIssue(gfile, "columns", "a column name appears twice"))
+        return None
+    cols = set(names)
     if "t_s" not in cols:
         issues.append(SessionIssue(gfile, "t_s", "missing timestamp column"))
         return None
@@ -323,12 +473,19 @@ def _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveDat
     extra = sorted(cols - known)
     if extra:
         heads = sorted({c.rsplit("_", 1)[0] for c in extra})
-        issues.append(SessionIssue(gfile, "columns", f"unknown sensor or column(s): {', '.join(heads)} "
+        shown = ", ".join(_show_name(h)[:40] for h in heads[:8]) + (" …" if len(heads) > 8 else "")
+        issues.append(SessionIssue(gfile, "columns", f"unknown sensor or column(s): {shown} "
                                                      f"(not in glove.sensors/magnetometers)"))
     miss = sorted(known - cols)
     if miss:
         issues.append(SessionIssue(gfile, "columns", f"missing column(s): {', '.join(miss[:12])}"
                                                      + (" …" if len(miss) > 12 else "")))
+    if len(issues) > n_before:
+        return None
+    for c in names:  # numbers only: text, booleans, lists or dates in a column are the user's mistake
+        col = df[c]
+        if pd.api.types.is_bool_dtype(col) or not (pd.api.types.is_integer_dtype(col) or pd.api.types.is_float_dtype(col)):
+            issues.append(SessionIssue(gfile, c, _not_numeric(col)))
     if len(issues) > n_before:
         return None
     t = df["t_s"].to_numpy(dtype=np.float64)
@@ -404,6 +561,21 @@ def _read_glove(root, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveDat
                      gyr_rate_hz=float(gr), acc_rate_hz=float(ar))
 
 
+def _not_numeric(col) -> str:
+    """Why a column is not a column of numbers, with the first offending value and its row."""
+    import pandas as pd
+
+    if pd.api.types.is_bool_dtype(col):
+        return "holds true/false values, not numbers"
+    if col.dtype == object:
+        num = pd.to_numeric(col, errors="coerce")
+        bad = num.isna() & col.notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            return f"holds a value that is not a number at row {row}: {_show(col.iloc[row], 30)}"
+    return f"holds {col.dtype} values, not numbers"
+
+
 def _fmt_runs(runs) -> str:
     parts = [f"{a}" if a == b else f"{a}–{b}" for a, b in runs[:5]]
     return ", ".join(parts) + (" …" if len(runs) > 5 else "")
@@ -421,23 +593,34 @@ def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[
     if not isinstance(events, list):
         issues.append(SessionIssue("session.json", where, "must be a list"))
         return ()
+    if len(events) > MAX_EVENTS:
+        issues.append(SessionIssue("session.json", where, f"{len(events)} events; at most {MAX_EVENTS} per recording"))
+        return ()
     out = []
+    n_before = len(issues)
     t0 = float(glove.t_s[0]) if glove is not None else -math.inf
     # an event may end at the instant after the last sample
     t1 = float(glove.t_s[-1]) + 1.0 / glove.gyr_rate_hz if glove is not None else math.inf
     for i, e in enumerate(events):
         w = f"{where}[{i}]"
-        if not isinstance(e, dict) or not isinstance(e.get("name"), str):
-            issues.append(SessionIssue("session.json", w, "an event needs a name, start_s and end_s"))
+        if len(issues) - n_before >= 20:
+            issues.append(SessionIssue("session.json", where, "more problems in the events (the first 20 are listed)"))
+            break
+        if not isinstance(e, dict) or not isinstance(e.get("name"), str) or not 0 < len(e["name"]) <= MAX_ID_CHARS:
+            issues.append(SessionIssue("session.json", w, f"an event needs a name (1–{MAX_ID_CHARS} characters), "
+                                                          f"start_s and end_s"))
             continue
         a, b = e.get("start_s"), e.get("end_s")
-        if not isinstance(a, (int, float)) or not isinstance(b, (int, float)) or not a < b:
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (a, b)) or not a < b:
             issues.append(SessionIssue("session.json", w, "start_s and end_s must be numbers with start_s < end_s"))
             continue
         if a < t0 - 1e-6 or b > t1 + 1e-6:
             issues.append(SessionIssue("session.json", w, f"[{a}, {b}] s lies outside the recording ({t0:.3f}–{t1:.3f} s)"))
             continue
         label = e.get("label")
+        if label is not None and (not isinstance(label, str) or len(label) > MAX_ID_CHARS):
+            issues.append(SessionIssue("session.json", f"{w}.label", f"must be text of at most {MAX_ID_CHARS} characters"))
+            continue
         if kind == "static_grasps" and e["name"] == "grasp" and label not in GRASPS:
             issues.append(SessionIssue("session.json", f"{w}.label", f"unknown grasp {label!r}; one of {', '.join(GRASPS)}"))
             continue

@@ -35,10 +35,14 @@ class HandScene:
     def __init__(self, model, *, host: str = "127.0.0.1", port: int = 0):
         import viser
 
+        from handbench.viewer import guard
+
         self.model = model
         self.mesh = hand_mesh(model)
+        guard.install()  # viser's port answers only requests carrying this scene's key
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()
+        self.key = guard.register(self.port)  # the proxy sends it as guard.HEADER
         self.layout = "side_by_side"
         self.recording: str | None = None
         self.t_s = 0.0
@@ -150,6 +154,9 @@ class HandScene:
                 for name, (mesh, _) in self._handles.items()}
 
     def stop(self) -> None:
+        from handbench.viewer import guard
+
+        guard.unregister(self.port)
         self.server.stop()
 
 

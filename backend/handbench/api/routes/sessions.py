@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import shutil
 import zipfile
-from pathlib import PurePosixPath
+from pathlib import Path
 
 from fastapi import APIRouter, Request, UploadFile
 from starlette.concurrency import run_in_threadpool
@@ -12,7 +13,9 @@ from starlette.concurrency import run_in_threadpool
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import SessionInfo
 from handbench.api.routes import found
-from handbench.io.session import SessionError, load_session, open_session_path
+from handbench.io.archive import MAX_MEMBERS, check_name
+from handbench.io.session import (SessionError, confined, load_session, named_files, open_session_path,
+                                  parse_manifest)
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 ERRORS = error_responses(400, 404, 413, 422)
@@ -24,43 +27,86 @@ def summary_of(session) -> dict:
                             "events": len(r.events), "has_vicon": r.vicon is not None} for r in session.recordings]}
 
 
-def import_session(store, src_zip_or_dir) -> str:
-    """Validate a session (zip or folder) in a staging folder and move it into the store."""
+def import_session(store, src_zip_or_dir, *, name: str | None = None) -> str:
+    """Validate a session (zip or folder) in a staging folder and move it into the store: only
+    ``session.json`` and the files it names are kept.  ``name``: the upload as the user called it,
+    for messages (never a server path)."""
     staging = store.tmpdir()
+    shown = name or Path(src_zip_or_dir).name
     try:
         if src_zip_or_dir.is_dir():
-            root = staging / "s"
-            shutil.copytree(src_zip_or_dir, root)
+            root = src_zip_or_dir
         else:
-            root = open_session_path(src_zip_or_dir, staging / "unzipped")
+            root = open_session_path(src_zip_or_dir, staging / "unzipped", name=shown)
         session = load_session(root)
-        if root != staging / "s":
-            shutil.move(str(root), staging / "s")
-        return store.add_session(staging / "s", session.subject_id, summary_of(session))
+        keep = staging / "s"
+        for rel in named_files(session.manifest):
+            src = confined(root, rel)  # load_session has checked each one is inside and exists
+            dst = keep.joinpath(*[p for p in rel.split("/") if p not in ("", ".")])
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+        return store.add_session(keep, session.subject_id, summary_of(session))
     except SessionError as e:
         first = e.issues[0]
         raise ApiError(422, "invalid_session", "; ".join(str(i) for i in e.issues[:20]),
                        field=f"{first.file}:{first.field}") from None
+    except OSError as e:
+        if e.errno == errno.ENOSPC:
+            raise ApiError(507, "disk_full", "the server's disk is full: the session was not stored", "file") from None
+        raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
 async def _save(upload: UploadFile, dest, budget: list[int], limit_mb: int, field: str) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
-    with open(dest, "wb") as f:
-        while chunk := await upload.read(1 << 20):
-            budget[0] -= len(chunk)
-            if budget[0] < 0:
-                raise ApiError(413, "too_large", f"upload larger than {limit_mb} MB", field)
-            f.write(chunk)
+    try:
+        with open(dest, "wb") as f:
+            while chunk := await upload.read(1 << 20):
+                budget[0] -= len(chunk)
+                if budget[0] < 0:
+                    raise ApiError(413, "too_large", f"upload larger than {limit_mb} MB", field)
+                f.write(chunk)
+    except OSError as e:
+        if e.errno == errno.ENOSPC:
+            raise ApiError(507, "disk_full", "the server's disk is full: the session was not stored", field) from None
+        raise
 
 
-@router.post("", response_model=SessionInfo, status_code=201, responses=ERRORS)
+def _folder_names(files: list[UploadFile]) -> list[str]:
+    """The upload's file names as paths inside the session folder, each checked (no absolute path,
+    ``..``, NUL, overlong part; no name twice, none both a file and a folder), without the folder's
+    own name that a browser's folder upload puts in front of every name."""
+    if len(files) > MAX_MEMBERS:
+        raise ApiError(422, "too_many_files", f"{len(files)} files; a session upload may have at most {MAX_MEMBERS}",
+                       "files")
+    names = []
+    for f in files:
+        name = (f.filename or "").replace("\\", "/")
+        why = check_name(name)
+        if why:
+            raise ApiError(422, "unsafe_path", f"unsafe file name {name[:80]!r}: {why}", "files")
+        names.append("/".join(p for p in name.split("/") if p not in ("", ".")))
+    parts = [n.split("/") for n in names]
+    if all(len(p) > 1 for p in parts) and len({p[0] for p in parts}) == 1 and f"{parts[0][0]}/session.json" in names:
+        names = ["/".join(p[1:]) for p in parts]
+    if len(set(names)) != len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise ApiError(422, "unsafe_path", f"the file {twice[:80]!r} is sent twice", "files")
+    folders = {"/".join(n.split("/")[:i]) for n in names for i in range(1, n.count("/") + 1)}
+    clash = sorted(folders & set(names))
+    if clash:
+        raise ApiError(422, "unsafe_path", f"{clash[0][:80]!r} is both a file and a folder", "files")
+    return names
+
+
+@router.post("", response_model=SessionInfo, status_code=201, responses=error_responses(400, 404, 413, 422, 507))
 async def upload_session(request: Request, file: UploadFile | None = None,
                          files: list[UploadFile] | None = None) -> SessionInfo:
     """Upload a session: one ``.zip`` as ``file`` (the folder with ``session.json`` and its files),
     or the folder's files as ``files``, each named by its path inside the folder (``session.json``,
-    ``glove/…``, ``vicon/…``), in one multipart request."""
+    ``glove/…``, ``vicon/…``), in one multipart request.  Only ``session.json`` and the files it
+    names are stored."""
     store, settings = request.app.state.store, request.app.state.settings
     if (file is None) == (not files):
         raise ApiError(422, "invalid_request", "send either one .zip as 'file' or the session's files as 'files'",
@@ -69,25 +115,29 @@ async def upload_session(request: Request, file: UploadFile | None = None,
     budget = [settings.max_upload_mb * 1024 * 1024]
     try:
         if file is not None:
+            shown = (file.filename or "upload.zip").replace("\x00", "")[-80:]
             dest = staging / "upload.zip"
             await _save(file, dest, budget, settings.max_upload_mb, "file")
             if not zipfile.is_zipfile(dest):
-                raise ApiError(400, "not_a_zip", f"{file.filename!r} is not a .zip file", "file")
-            sid = await run_in_threadpool(import_session, store, dest)  # seconds of parsing: off the event loop
+                raise ApiError(400, "not_a_zip", f"{shown!r} is not a .zip file", "file")
+            # seconds of parsing: off the event loop
+            sid = await run_in_threadpool(lambda: import_session(store, dest, name=shown))
         else:
+            names = _folder_names(files)
+            if "session.json" not in names:
+                raise ApiError(422, "invalid_session", "session.json: missing manifest", "session.json:file")
             root = staging / "folder"
-            names = [PurePosixPath((f.filename or "").replace("\\", "/")) for f in files]
-            bad = [str(n) for n in names if not n.parts or n.is_absolute() or ".." in n.parts]
-            if bad:
-                raise ApiError(422, "unsafe_path", f"unsafe file name(s): {', '.join(bad[:5])}", "files")
-            # a browser's folder upload prefixes every name with the folder's own name
-            parts = [n.parts for n in names]
-            if all(len(p) > 1 for p in parts) and len({p[0] for p in parts}) == 1 and \
-                    PurePosixPath(*parts[0][:1], "session.json") in names:
-                names = [PurePosixPath(*p[1:]) for p in parts]
+            manifest = files[names.index("session.json")]
+            await _save(manifest, root / "session.json", budget, settings.max_upload_mb, "files")
+            try:
+                wanted = set(named_files(parse_manifest((root / "session.json").read_bytes())))
+            except SessionError as e:
+                raise ApiError(422, "invalid_session", "; ".join(str(i) for i in e.issues[:20]),
+                               f"{e.issues[0].file}:{e.issues[0].field}") from None
             for up, name in zip(files, names):
-                await _save(up, root / name, budget, settings.max_upload_mb, "files")
-            sid = await run_in_threadpool(import_session, store, root)
+                if name in wanted and name != "session.json":  # nothing the manifest does not name
+                    await _save(up, root.joinpath(*name.split("/")), budget, settings.max_upload_mb, "files")
+            sid = await run_in_threadpool(lambda: import_session(store, root, name="the uploaded folder"))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return SessionInfo(**store.session(sid))

@@ -1,10 +1,13 @@
 """The 3D viewer: open / move / close a session's hand scene, and the proxy through which the
 browser reaches its viser server (the page over HTTP, viser's websocket with its subprotocol), so
-one port serves everything and the access token guards it."""
+one port serves everything and the access token guards it.  The proxy adds the scene's secret
+(``viewer.guard``), without which viser's own port refuses every request; the service's
+:class:`~handbench.api.security.Guard` has checked the websocket's Host and Origin before."""
 
 from __future__ import annotations
 
 import asyncio
+from urllib.parse import quote
 
 import httpx
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
@@ -13,6 +16,7 @@ from fastapi.responses import Response
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import BonePoses, ViewerRequest, ViewerState, ViewerUpdate
 from handbench.api.routes import check_overrides, found, has_recording
+from handbench.viewer.guard import HEADER
 
 router = APIRouter(tags=["viewer"])
 ERRORS = error_responses(400, 404, 422)
@@ -84,8 +88,11 @@ def close_viewer(request: Request, session_id: str) -> None:
 async def viewer_page(request: Request, session_id: str, path: str) -> Response:
     """viser's client page and assets, fetched from the session's viser server."""
     scene = _scene_or_404(request, session_id)
-    async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{scene.port}", timeout=30) as c:
-        r = await c.get("/" + path, headers={"accept-encoding": "identity"})
+    # the URL built from its parts: "/" + "/evil.example/x" would be a network-path reference,
+    # sending the scene's key to another host
+    url = httpx.URL(scheme="http", host="127.0.0.1", port=scene.port, path=quote("/" + path.lstrip("/"), safe="/"))
+    async with httpx.AsyncClient(timeout=30, trust_env=False) as c:
+        r = await c.get(url, headers={"accept-encoding": "identity", HEADER: scene.key})
     return Response(content=r.content, status_code=r.status_code,
                     headers={"content-type": r.headers.get("content-type", "application/octet-stream"),
                              "cache-control": "no-store"})
@@ -107,7 +114,8 @@ async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
     asked = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
     try:
         upstream = await websockets.connect(f"ws://127.0.0.1:{scene.port}", subprotocols=asked or None,
-                                            max_size=64 * 1024 * 1024, compression=None)
+                                            max_size=64 * 1024 * 1024, compression=None,
+                                            additional_headers={HEADER: scene.key})
     except (OSError, websockets.exceptions.WebSocketException):
         await websocket.close(code=1011, reason="the viewer is not reachable")
         return

@@ -1,0 +1,165 @@
+"""Reading a session out of a ``.zip`` without trusting the archive.
+
+A zip's headers are the sender's claims: sizes, names, compression and flags may all lie.  So:
+
+* member names are checked before anything is written — no absolute path, drive, ``..``, NUL or
+  backslash; each part at most :data:`MAX_PART_BYTES` bytes, at most :data:`MAX_DEPTH` folders
+  deep; no name given twice, and no name that is both a file and a folder;
+* at most :data:`MAX_MEMBERS` entries; encrypted members and compression methods other than
+  stored / deflate / bzip2 / LZMA are refused with their name;
+* only ``session.json`` (the shallowest one) and the files it names are extracted — everything
+  else in the archive is never decompressed, so junk members and zip bombs beside the session
+  cost nothing;
+* what is extracted is counted as it streams, against the member's declared size and the
+  :data:`MAX_EXTRACT_BYTES` total, never trusting the headers; a corrupt stream or a bad CRC is
+  reported with the member's name.
+
+Every problem is a :class:`~handbench.io.session.SessionIssue` naming the archive as the user
+called it (never a server path).
+"""
+
+from __future__ import annotations
+
+import zipfile
+import zlib
+from pathlib import Path, PurePosixPath
+
+__all__ = ["MAX_DEPTH", "MAX_EXTRACT_BYTES", "MAX_MEMBERS", "MAX_PART_BYTES", "ArchiveError", "check_name",
+           "extract_session"]
+
+MAX_MEMBERS = 2000
+MAX_DEPTH = 8
+MAX_PART_BYTES = 200
+MAX_EXTRACT_BYTES = 2 * 1024**3
+_METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
+_CHUNK = 1 << 20
+
+
+class ArchiveError(ValueError):
+    """``(field, problem)``: what is wrong with the archive."""
+
+    def __init__(self, field: str, problem: str):
+        self.field, self.problem = field, problem
+        super().__init__(f"{field}: {problem}")
+
+
+def check_name(name: str) -> str | None:
+    """Why ``name`` (a relative, ``/``-separated path from an upload) is unsafe, or None."""
+    if not name:
+        return "an empty name"
+    if "\x00" in name or any(ord(c) < 32 for c in name):
+        return "a control character in the name"
+    if "\\" in name:
+        return "a backslash in the name"
+    if name.startswith("/") or (len(name) > 1 and name[1] == ":"):
+        return "an absolute path"
+    parts = [p for p in name.split("/") if p not in ("", ".")]
+    if not parts:
+        return "an empty name"
+    if ".." in parts:
+        return "'..' in the path"
+    if len(parts) > MAX_DEPTH + 1:
+        return f"more than {MAX_DEPTH} folders deep"
+    if any(len(p.encode("utf-8", "surrogatepass")) > MAX_PART_BYTES for p in parts):
+        return f"a name part longer than {MAX_PART_BYTES} bytes"
+    return None
+
+
+def _short(name: str) -> str:
+    return name if len(name) <= 80 else name[:60] + "…" + name[-10:]
+
+
+def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
+    infos = z.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise ArchiveError("entries", f"{len(infos)} entries; at most {MAX_MEMBERS}")
+    files: dict[str, zipfile.ZipInfo] = {}
+    folders: set[str] = set()
+    for info in infos:
+        why = check_name(info.filename)
+        if why:
+            raise ArchiveError(_short(info.filename), f"unsafe entry: {why}")
+        norm = "/".join(p for p in info.filename.split("/") if p not in ("", "."))
+        parents = norm.split("/")[:-1]
+        folders.update("/".join(parents[:i + 1]) for i in range(len(parents)))
+        if info.is_dir():
+            folders.add(norm)
+            continue
+        if norm in files:
+            raise ArchiveError(_short(norm), "the archive holds this name twice")
+        files[norm] = info
+    clash = sorted(folders & set(files))
+    if clash:
+        raise ArchiveError(_short(clash[0]), "both a file and a folder in the archive")
+    return files
+
+
+def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, budget: list[int]) -> Path:
+    if info.flag_bits & 0x1:
+        raise ArchiveError(_short(name), "encrypted; send the archive without a password")
+    if info.compress_type not in _METHODS:
+        raise ArchiveError(_short(name), f"compression method {info.compress_type} is not supported "
+                                         f"(use stored or deflate)")
+    target = dest.joinpath(*name.split("/"))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    written = 0
+    try:
+        with z.open(info) as src, open(target, "wb") as out:
+            while chunk := src.read(_CHUNK):
+                written += len(chunk)
+                budget[0] -= len(chunk)
+                if written > info.file_size:
+                    raise ArchiveError(_short(name), f"holds more than the {info.file_size} bytes its header "
+                                                     f"declares")
+                if budget[0] < 0:
+                    raise ArchiveError("size", f"the session's files expand to more than "
+                                               f"{MAX_EXTRACT_BYTES // 1024**3} GiB")
+                out.write(chunk)
+    except ArchiveError:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError, ValueError,
+            OSError) as e:
+        import errno
+
+        if isinstance(e, OSError) and e.errno == errno.ENOSPC:
+            raise ArchiveError("size", "the server's disk is full; nothing was stored") from None
+        if isinstance(e, (zipfile.BadZipFile,)) and "CRC" in str(e):
+            raise ArchiveError(_short(name), "corrupt: its checksum (CRC-32) does not match") from None
+        raise ArchiveError(_short(name), "corrupt: its compressed data cannot be read") from None
+    if written != info.file_size:
+        raise ArchiveError(_short(name), f"holds {written} bytes, its header declares {info.file_size}")
+    return target
+
+
+def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
+    """Extract the session in the zip at ``path`` into ``dest``; the folder holding its
+    ``session.json``.  ``read_manifest(bytes) -> list[str]`` parses the manifest (raising
+    ``ValueError`` for a bad one) and returns the files it names, relative to its folder; only
+    those are extracted (a named file missing from the archive is left for the loader to report)."""
+    try:
+        z = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        raise ArchiveError("file", "not a readable .zip file") from None
+    with z:
+        try:
+            files = _members(z)
+        except (ValueError, OSError) as e:
+            if isinstance(e, ArchiveError):
+                raise
+            raise ArchiveError("file", "not a readable .zip file") from None
+        manifests = sorted((n for n in files if PurePosixPath(n).name == "session.json"),
+                           key=lambda n: (n.count("/"), n))
+        if not manifests:
+            raise ArchiveError("session.json", "no session.json in the archive")
+        mname = manifests[0]
+        base = mname.rsplit("/", 1)[0] + "/" if "/" in mname else ""
+        budget = [MAX_EXTRACT_BYTES]
+        mpath = _extract(z, files[mname], mname, dest, budget)
+        named = read_manifest(mpath.read_bytes())
+        for rel in dict.fromkeys(named):
+            if check_name(rel) is not None:
+                continue  # the loader reports the unsafe name
+            norm = base + "/".join(p for p in rel.split("/") if p not in ("", "."))
+            if norm in files:
+                _extract(z, files[norm], norm, dest, budget)
+    return mpath.parent
