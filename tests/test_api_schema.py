@@ -12,7 +12,7 @@ from handbench.api.app import create_app
 from handbench.api.settings import Settings
 
 _TMP = tempfile.TemporaryDirectory()
-APP = create_app(Settings(data_dir=Path(_TMP.name), import_sample=True))
+APP = create_app(Settings(data_dir=Path(_TMP.name), import_sample=True, allowed_hosts="testserver"))  # its ASGI client's Host
 SID = APP.state.store.sessions()[0]["id"]
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 # uploads need real files and runs start background work: exercised in test_api.py

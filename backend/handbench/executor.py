@@ -47,8 +47,8 @@ class LocalExecutor:
                     progress(i + 1)
             return out
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers,
-                                             mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_die_with, initargs=(os.getpid(),))
         futures = {self._pool.submit(fn, it): i for i, it in enumerate(items)}
         return _gather(futures, as_completed(futures), len(items), progress)
 
@@ -97,6 +97,22 @@ class DaskExecutor:
     def close(self) -> None:
         if self._own:
             self.client.close()
+
+
+def _die_with(parent_pid: int) -> None:
+    """A worker's first act: exit as soon as the process that made it is gone (a service killed
+    with SIGKILL cannot shut its pool down; its workers, 300–450 MB each, would live on)."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    threading.Thread(target=watch, daemon=True, name="handbench-parent-watch").start()
 
 
 def _gather(futures: dict, done: Iterable, n: int, progress) -> list:

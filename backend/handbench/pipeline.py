@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 from handbench.benchmarks.broad import broad_errors, broad_initial_state
 from handbench.filters import FILTERS, make_params
 from handbench.io.broad import read_broad
+from handbench.requirements import processing_problems, run_problems
 
 __all__ = ["BroadTrialResult", "run_broad", "session_calibration", "calibrated_glove", "Cancelled"]
 
@@ -148,6 +149,11 @@ class Evaluator:
             raise ValueError(f"method must be 'anatomical' or 'paper', got {method!r}")
         self.method = method
         self.session = load_session(session_path)
+        g = self.session.recordings[0].glove
+        problems = processing_problems([r.kind for r in self.session.recordings], g.sensors,
+                                       [s for s, m in zip(g.sensors, g.has_mag) if m])
+        if problems:
+            raise ValueError(f"session {self.session.subject_id} cannot be processed: {'; '.join(problems)}")
         self.model = load_hand_model(self.session.hand_length_m)
         self.calibration = session_calibration(self.session, progress=progress)
         self._progress = progress
@@ -552,6 +558,9 @@ class Evaluator:
         from handbench import __version__
 
         overrides = overrides or {}
+        problems = run_problems((r.kind, r.vicon is not None) for r in self.session.recordings)
+        if problems:
+            raise ValueError(f"session {self.session.subject_id} has no Table II: {'; '.join(problems)}")
         unknown = sorted(set(overrides) - set(filters))
         if unknown:
             raise ValueError(f"--set names filter(s) {', '.join(unknown)} that are not evaluated")

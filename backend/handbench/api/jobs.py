@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
-import traceback
+import uuid
 
 from handbench.pipeline import Evaluator
 
 __all__ = ["Jobs", "Cancelled"]
+
+log = logging.getLogger("handbench.api")
 
 
 class Cancelled(Exception):
@@ -18,12 +21,14 @@ class Cancelled(Exception):
 
 def _failed(update, e: Exception, **extra) -> None:
     """Record a background job's failure: a ValueError says what was wrong with the input (its
-    message is the user's), anything else is a bug (logged with its traceback)."""
+    message is the user's), anything else is a bug — logged with its traceback under a reference
+    that the job's ``error`` gives, so no internal text reaches the client."""
     if isinstance(e, ValueError):
         message = str(e)
     else:
-        traceback.print_exc()
-        message = f"{type(e).__name__}: {e}"
+        ref = uuid.uuid4().hex[:10]
+        log.error("unexpected error %s in a background job", ref, exc_info=e)
+        message = f"unexpected error (reference {ref}); the server's log has the details"
     update(status="failed", error=message, finished=time.time(), **extra)
 
 
@@ -50,6 +55,11 @@ class Jobs:
             return self._evaluators[key]
 
     def forget(self, sid: str) -> None:
+        """Before a session is deleted: its runs in flight are cancelled (they stop at their next
+        step and store nothing), its evaluators dropped."""
+        for r in self.store.runs(sid):
+            if r["status"] in ("queued", "running"):
+                self.cancel(r["id"])
         with self._guard:
             for k in [k for k in self._evaluators if k.startswith(f"{sid}:")]:
                 del self._evaluators[k]
@@ -154,8 +164,8 @@ class Jobs:
             result = ev.evaluate(filters, params["overrides"], traces=False, progress=progress)
             if stop.is_set():
                 raise Cancelled()
-            self.store.save_result(rid, result)
-            self.store.update_run(rid, status="done", progress=1.0, step="done", finished=time.time())
+            if not self.store.finish_run(rid, result):  # the session was deleted meanwhile
+                return
         except Cancelled:
             self.store.update_run(rid, status="cancelled", step="cancelled", finished=time.time())
         except Exception as e:  # keep the server alive; the run says what went wrong

@@ -37,6 +37,7 @@ class Store:
         (self.root / "results").mkdir(parents=True, exist_ok=True)
         (self.root / "tmp").mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
+        self._files = threading.RLock()  # a row and its files changed together (delete vs finish)
         self._db = sqlite3.connect(self.root / "handbench.sqlite3", check_same_thread=False, isolation_level=None)
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
@@ -52,6 +53,13 @@ class Store:
         for d in (self.root / "sessions").iterdir():
             if d.name not in known:
                 shutil.rmtree(d, ignore_errors=True)
+        # a run's result whose run is gone (deleted with its session while the server was killed)
+        runs = {r["id"] for r in self._q("SELECT id FROM runs")}
+        for f in (self.root / "results").glob("*.json"):
+            if not f.name.startswith(("study-", "optimisation-")) and f.stem not in runs:
+                f.unlink(missing_ok=True)
+        for f in (self.root / "results").glob("*.tmp"):
+            f.unlink(missing_ok=True)
 
     # ---- helpers -------------------------------------------------------------------------
     def _q(self, sql: str, args=()):
@@ -97,8 +105,14 @@ class Store:
         return {"id": r["id"], "subject": r["subject"], "created": r["created"], **json.loads(r["summary"])}
 
     def delete_session(self, sid: str) -> None:
-        self._q("DELETE FROM sessions WHERE id=?", (sid,))
-        self._q("DELETE FROM runs WHERE session_id=?", (sid,))
+        """The session's row, its runs' rows and results, then its folder.  A run finishing at the
+        same moment stores nothing (:meth:`finish_run` holds the same lock)."""
+        with self._files:
+            runs = [r["id"] for r in self._q("SELECT id FROM runs WHERE session_id=?", (sid,))]
+            self._q("DELETE FROM sessions WHERE id=?", (sid,))
+            self._q("DELETE FROM runs WHERE session_id=?", (sid,))
+            for rid in runs:
+                (self.root / "results" / f"{rid}.json").unlink(missing_ok=True)
         target = self.session_dir(sid)
         if target.exists():
             trash = self.root / "tmp" / f"deleted-{sid}"
@@ -111,6 +125,16 @@ class Store:
         self._q("INSERT INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
                 (rid, sid, "queued", json.dumps(params), 0.0, "queued", time.time(), None, None))
         return rid
+
+    def finish_run(self, rid: str, result: dict) -> bool:
+        """Store a run's result and mark it done — only if the run (and so its session) still
+        exists; False when it was deleted meanwhile (nothing is written)."""
+        with self._files:
+            if self.run(rid) is None:
+                return False
+            self.save_result(rid, result)
+            self._update("runs", rid, {"status": "done", "progress": 1.0, "step": "done", "finished": time.time()})
+            return True
 
     def update_run(self, rid: str, **fields) -> None:
         self._update("runs", rid, fields)

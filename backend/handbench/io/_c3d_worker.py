@@ -1,6 +1,9 @@
-"""Child process of :func:`handbench.io.c3d.read_c3d`: parse one C3D file with ezc3d, save npz."""
+"""Child process of :func:`handbench.io.c3d.read_c3d`: parse one C3D file with ezc3d, write the
+arrays as npz to stdout."""
 
+import io
 import json
+import os
 import struct
 import sys
 
@@ -19,7 +22,7 @@ def header_frames(src: str) -> int:
     return last - first + 1
 
 
-def main(src: str, dst: str) -> int:
+def main(src: str) -> int:
     import ezc3d
 
     c = ezc3d.c3d(src)
@@ -40,13 +43,19 @@ def main(src: str, dst: str) -> int:
         for k in ("LABELS2", "LABELS3"):
             if k in par:
                 doc["labels"] += list(par[k]["value"])
-    np.savez(dst, points=points, meta=json.dumps(doc))
+    buf = io.BytesIO()
+    np.savez(buf, points=points, meta=json.dumps(doc))
+    with os.fdopen(_ANSWER, "wb") as f:
+        f.write(buf.getvalue())
     return 0
 
 
 if __name__ == "__main__":
+    # the answer goes to the real stdout; anything the parser prints goes to stderr instead
+    _ANSWER = os.dup(1)
+    os.dup2(2, 1)
     try:
-        sys.exit(main(sys.argv[1], sys.argv[2]))
+        sys.exit(main(sys.argv[1]))
     except Exception as e:  # reported to the parent as one line
         print(f"{type(e).__name__}: {e}", file=sys.stderr)
         sys.exit(1)

@@ -9,9 +9,9 @@ where a marker was not seen; labels lose any ``Subject:`` prefix.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,58 +37,72 @@ def read_c3d(path: str | Path, *, timeout_s: float = 60.0) -> MarkerData:
     """Read one C3D file (see the module docstring); ``ValueError`` naming the file on any problem."""
     out = read_c3d_many([path], timeout_s=timeout_s)[0]
     if isinstance(out, ValueError):
-        raise out
+        raise ValueError(f"{path}: {out}")
     return out
 
 
 def read_c3d_many(paths, *, timeout_s: float = 60.0) -> list[MarkerData | ValueError]:
     """Read several C3D files, each in its own child process, all at once (ezc3d's Python layer
     takes ~2 s for a 6 MB file).  Returns, per path, the data or the ``ValueError`` describing why
-    it could not be read."""
+    it could not be read (its message names no path: the caller knows which file it gave).  The
+    children send their arrays back through a pipe: nothing is written to disk, so a parent killed
+    mid-parse leaves no temporary files behind."""
     paths = [Path(p) for p in paths]
     results: list[MarkerData | ValueError | None] = [None] * len(paths)
-    with tempfile.TemporaryDirectory() as tmp:
-        procs = {}
-        for i, path in enumerate(paths):
-            if not path.is_file():
-                results[i] = ValueError(f"{path}: no such file")
-                continue
-            out = Path(tmp) / f"{i}.npz"
-            procs[i] = (subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path), str(out)],
-                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True), out)
-        for i, (proc, out) in procs.items():
-            try:
-                _, err = proc.communicate(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.communicate()
-                results[i] = ValueError(f"{paths[i]}: C3D parsing took longer than {timeout_s:.0f} s")
-                continue
-            if proc.returncode != 0 or not out.exists():
-                msg = (err.strip().splitlines() or ["the parser crashed"])[-1]
-                if proc.returncode < 0:
-                    msg = f"the parser crashed (signal {-proc.returncode})"
-                results[i] = ValueError(f"{paths[i]}: not a readable C3D file ({msg})")
-                continue
-            try:
-                results[i] = _decode(paths[i], out)
-            except ValueError as e:
-                results[i] = e
+    procs = {}
+    for i, path in enumerate(paths):
+        if not path.is_file():
+            results[i] = ValueError("no such file")
+            continue
+        procs[i] = subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for i, proc in procs.items():
+        try:
+            out, err = proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            results[i] = ValueError(f"C3D parsing took longer than {timeout_s:.0f} s")
+            continue
+        if proc.returncode != 0 or not out:
+            msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
+            if proc.returncode < 0:
+                msg = f"the parser crashed (signal {-proc.returncode})"
+            results[i] = ValueError(f"not a readable C3D file ({msg})")
+            continue
+        try:
+            results[i] = _decode(out)
+        except ValueError as e:
+            results[i] = e
     return results  # type: ignore[return-value]
 
 
-def _decode(path: Path, out: Path) -> MarkerData:
-    with np.load(out, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        pts = z["points"]
+def _decode(raw: bytes) -> MarkerData:
+    import io
+
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            pts = z["points"]
+    except (OSError, KeyError, ValueError, EOFError) as e:
+        raise ValueError("not a readable C3D file (the parser's answer was cut short)") from e
     if meta["header_frames"] != pts.shape[0]:
-        raise ValueError(f"{path}: truncated C3D file: the header announces {meta['header_frames']} frames, "
+        raise ValueError(f"truncated C3D file: the header announces {meta['header_frames']} frames, "
                          f"the file holds {pts.shape[0]}")
-    labels = tuple(lbl.split(":")[-1].strip() for lbl in meta["labels"])
-    unit = meta["units"].strip().lower() or "mm"
+    rate = meta["rate"]
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and 0 < rate <= 100_000):
+        raise ValueError(f"POINT:RATE {rate!r} is not a sampling rate")
+    if pts.ndim != 3 or pts.shape[0] < 2 or pts.shape[2] != 3:
+        raise ValueError(f"fewer than two frames of 3-D points (shape {pts.shape})")
+    if np.isinf(pts).any():
+        raise ValueError("marker coordinates are infinite")
+    labels = tuple(str(lbl).split(":")[-1].strip() for lbl in meta["labels"])
+    if len(labels) != pts.shape[1]:
+        raise ValueError(f"POINT:LABELS names {len(labels)} markers, the data hold {pts.shape[1]}")
+    unit = str(meta["units"]).strip().lower() or "mm"
     if unit not in _UNIT_TO_M:
-        raise ValueError(f"{path}: unknown POINT:UNITS {meta['units']!r}")
-    return MarkerData(labels=labels, rate_hz=float(meta["rate"]), points_m=pts * _UNIT_TO_M[unit],
+        raise ValueError(f"unknown POINT:UNITS {str(meta['units'])[:20]!r}")
+    return MarkerData(labels=labels, rate_hz=float(rate), points_m=pts * _UNIT_TO_M[unit],
                       first_frame=int(meta["first_frame"]))
 
 

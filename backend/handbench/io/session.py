@@ -363,11 +363,11 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         for i, v in zip(with_vicon, data):
             vf = recordings[i].vicon_file
             if isinstance(v, ValueError):
-                issues.append(SessionIssue(vf, "c3d", str(v).split(": ", 1)[-1]))
+                issues.append(SessionIssue(_show_name(vf), "c3d", str(v)))
                 continue
             missing = sorted(expected_markers - set(v.labels))
             if missing:
-                issues.append(SessionIssue(vf, "POINT:LABELS",
+                issues.append(SessionIssue(_show_name(vf), "POINT:LABELS",
                                            f"labels do not match the hand model: missing {', '.join(missing)}"))
             recordings[i] = dataclasses.replace(recordings[i], vicon=v)
     if issues:
@@ -567,11 +567,18 @@ def _not_numeric(col) -> str:
 
     if pd.api.types.is_bool_dtype(col):
         return "holds true/false values, not numbers"
-    if col.dtype == object:
-        num = pd.to_numeric(col, errors="coerce")
-        bad = num.isna() & col.notna()
-        if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
+    if col.dtype == object or pd.api.types.is_string_dtype(col):
+        def number(v) -> bool:
+            if isinstance(v, bool) or not isinstance(v, (str, int, float)):
+                return v is None
+            try:
+                float(v)
+                return True
+            except ValueError:
+                return False
+
+        row = next((i for i, v in enumerate(col.to_numpy()) if not number(v)), None)
+        if row is not None:
             return f"holds a value that is not a number at row {row}: {_show(col.iloc[row], 30)}"
     return f"holds {col.dtype} values, not numbers"
 

@@ -30,6 +30,33 @@ def has_recording(session: dict, sid: str, recording: str) -> None:
         raise ApiError(404, "not_found", f"session {sid} has no recording {recording!r}", "recording")
 
 
+def processable(session: dict, sid: str, *, full: bool) -> None:
+    """A 409 naming what the stored session lacks to be processed (``full``: a whole run, Table II)."""
+    from handbench.requirements import processing_problems, run_problems
+
+    recs = session["recordings"]
+    problems = processing_problems([r["kind"] for r in recs], session["sensors"],
+                                   session.get("magnetometers", session["sensors"]))
+    if full:
+        problems += run_problems((r["kind"], r["has_vicon"]) for r in recs)
+    if problems:
+        raise ApiError(409, "not_processable", f"session {sid} cannot be processed: {'; '.join(problems)}",
+                       "session_id")
+
+
+def evaluator_or_409(app, sid: str, method: str = "anatomical"):
+    """The session's evaluator; a session that cannot be processed (or was deleted meanwhile) is
+    a 409 / 404 saying so, not a server error."""
+    try:
+        return app.state.jobs.evaluator(sid, method)
+    except FileNotFoundError:
+        raise ApiError(404, "not_found", f"no session {sid!r}", "session_id") from None
+    except ValueError as e:
+        if app.state.store.session(sid) is None:
+            raise ApiError(404, "not_found", f"no session {sid!r}", "session_id") from None
+        raise ApiError(409, "not_processable", str(e), "session_id") from None
+
+
 def check_overrides(filters, overrides) -> None:
     """Every gain names an evaluated filter and a valid field of its params: else a 422 naming it."""
     for name, gains in overrides.items():

@@ -12,7 +12,8 @@ from fastapi.responses import StreamingResponse
 from handbench.api.errors import error_responses
 from handbench.api.encoding import encode_traces
 from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
-from handbench.api.routes import attachment, check_overrides, finished, found, has_recording
+from handbench.api.routes import (attachment, check_overrides, evaluator_or_409, finished, found, has_recording,
+                                  processable)
 
 router = APIRouter(tags=["runs"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -25,7 +26,7 @@ def _run_or_404(request: Request, run_id: str) -> dict:
 @router.post("/api/sessions/{session_id}/runs", response_model=RunInfo, status_code=202, responses=ERRORS)
 def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
     store = request.app.state.store
-    found(store.session(session_id), "session", session_id, "session_id")
+    processable(found(store.session(session_id), "session", session_id, "session_id"), session_id, full=True)
     check_overrides(body.filters, body.overrides)
     rid = request.app.state.jobs.start(session_id, body.model_dump())
     return RunInfo(**store.run(rid))
@@ -105,7 +106,7 @@ def run_traces(request: Request, run_id: str, recording: str) -> RunTraces:
     r = finished(_run_or_404(request, run_id), "run", run_id, "run_id")
     has_recording(request.app.state.store.session(r["session_id"]), r["session_id"], recording)
     p = r["params"]
-    ev = request.app.state.jobs.evaluator(r["session_id"], p["method"])
+    ev = evaluator_or_409(request.app, r["session_id"], p["method"])
     out = {name: encode_traces(ev.traces(name, make_params(name, p["overrides"].get(name)), recording))
            for name in p["filters"]}
     return RunTraces(run_id=run_id, recording=recording, filters=out)

@@ -22,7 +22,9 @@ ERRORS = error_responses(400, 404, 413, 422)
 
 
 def summary_of(session) -> dict:
-    return {"hand_length_m": session.hand_length_m, "sensors": list(session.recordings[0].glove.sensors),
+    g = session.recordings[0].glove
+    return {"hand_length_m": session.hand_length_m, "sensors": list(g.sensors),
+            "magnetometers": [s for s, m in zip(g.sensors, g.has_mag) if m],
             "recordings": [{"id": r.id, "kind": r.kind, "duration_s": round(r.glove.duration_s, 3),
                             "events": len(r.events), "has_vicon": r.vicon is not None} for r in session.recordings]}
 

@@ -11,7 +11,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
-from handbench.api.routes import attachment, check_overrides, finished, found
+from handbench.api.routes import attachment, check_overrides, finished, found, processable
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -37,6 +37,8 @@ def create_study(request: Request, body: StudyRequest) -> StudyInfo:
     subjects = [store.session(s)["subject"] for s in body.session_ids]
     if len(set(subjects)) != len(subjects):
         raise ApiError(422, "invalid_request", f"two sessions belong to the same subject ({subjects})", "session_ids")
+    for s in body.session_ids:
+        processable(store.session(s), s, full=True)
     check_overrides(body.filters, body.overrides)
     params = body.model_dump()
     stid = store.add_study(body.name, params)

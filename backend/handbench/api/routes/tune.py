@@ -11,17 +11,19 @@ from fastapi import APIRouter, Request, Response
 from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
-from handbench.api.routes import found, has_recording
+from handbench.api.routes import evaluator_or_409, found, has_recording, processable
 from handbench.pipeline import Cancelled
 
 router = APIRouter(tags=["tune"])
 
 
 @router.post("/api/sessions/{session_id}/tune", response_model=TuneResult,
-             responses=error_responses(400, 404, 422))
+             responses=error_responses(400, 404, 409, 422))
 async def tune(request: Request, session_id: str, body: TuneRequest) -> Response:
     store, jobs = request.app.state.store, request.app.state.jobs
-    has_recording(found(store.session(session_id), "session", session_id, "session_id"), session_id, body.recording)
+    session = found(store.session(session_id), "session", session_id, "session_id")
+    has_recording(session, session_id, body.recording)
+    processable(session, session_id, full=False)
     gone = threading.Event()  # the client hung up (a slider's stale request, aborted by the dashboard)
     watcher = asyncio.create_task(_watch(request, gone))
     try:
@@ -34,7 +36,7 @@ async def tune(request: Request, session_id: str, body: TuneRequest) -> Response
 
 
 def _tune(app, session_id: str, body: TuneRequest, cancelled) -> Response:
-    ev = app.state.jobs.evaluator(session_id)
+    ev = evaluator_or_409(app, session_id)
     try:
         out = ev.tune(body.filter, body.params, body.recording, cancelled=cancelled)
     except ValueError as e:

@@ -15,11 +15,11 @@ from fastapi.responses import Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import BonePoses, ViewerRequest, ViewerState, ViewerUpdate
-from handbench.api.routes import check_overrides, found, has_recording
+from handbench.api.routes import check_overrides, found, has_recording, processable
 from handbench.viewer.guard import HEADER
 
 router = APIRouter(tags=["viewer"])
-ERRORS = error_responses(400, 404, 422)
+ERRORS = error_responses(400, 404, 409, 422)
 
 
 def _session_or_404(request: Request, sid: str) -> dict:
@@ -43,7 +43,9 @@ def _state(sid: str, scene) -> ViewerState:
 def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> ViewerState:
     """Open the session's 3D viewer (or point it at another recording): one hand per algorithm at
     the given gains, and the optical reference when the recording has VICON data."""
-    has_recording(_session_or_404(request, session_id), session_id, body.recording)
+    session = _session_or_404(request, session_id)
+    has_recording(session, session_id, body.recording)
+    processable(session, session_id, full=False)
     check_overrides(body.filters, body.overrides)
     try:
         scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
