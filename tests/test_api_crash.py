@@ -29,11 +29,12 @@ class Server:
         self.data_dir = data_dir
         self.port = free_port()
         self.proc = None
+        self.preexec = None  # run in the server's process before it starts (a resource limit)
 
     def start(self):
         self.proc = subprocess.Popen([sys.executable, "-m", "handbench.cli", "serve", "--port", str(self.port),
                                       "--data-dir", str(self.data_dir)], stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+                                     stderr=subprocess.DEVNULL, preexec_fn=self.preexec)
         t0 = time.time()
         while time.time() - t0 < 60:
             try:

@@ -360,3 +360,41 @@ def test_routes_refuse_sessions_that_cannot_be_processed(guarded):
         r = getattr(guarded, method)(path, json=body)
         msg = assert_clean_4xx(r, 409)["message"]
         assert "no sensor_calibration, magnetometer_calibration, anatomical_calibration recording" in msg, msg
+
+
+def test_a_flipped_c3d_that_check_accepts_is_one_processing_can_use(tmp_path):
+    """Byte flips over the sample's pointing C3D: a session the loader accepts either processes
+    (tune answers) or says why with a ValueError — which the service answers 409 — never another
+    exception."""
+    import shutil
+
+    from handbench.api.app import SAMPLE_SESSION
+    from handbench.io.session import SessionError, load_session
+    from handbench.pipeline import Evaluator
+
+    base = tmp_path / "base"
+    shutil.copytree(SAMPLE_SESSION, base, ignore=shutil.ignore_patterns("truth"))
+    Evaluator(base)  # fits the calibration once (calibration.json); every copy below reuses it
+    c3d = (base / "vicon/circular_pointing.c3d").read_bytes()
+    rng = np.random.default_rng(3)
+    offsets = sorted({*rng.integers(0, 512, 3).tolist(), *rng.integers(512, 3072, 4).tolist(),
+                      *rng.integers(3072, len(c3d), 3).tolist()})
+    outcomes = {}
+    for off in offsets:
+        case = tmp_path / f"flip{off}"
+        shutil.copytree(base, case)
+        b = bytearray(c3d)
+        b[off] ^= 1 << int(rng.integers(8))
+        (case / "vicon/circular_pointing.c3d").write_bytes(bytes(b))
+        try:
+            load_session(case)
+        except SessionError:
+            outcomes[off] = "refused by check"
+            continue
+        try:
+            out = Evaluator(case).tune("madgwick", {}, "circular_pointing")
+            outcomes[off] = f"processed: {sorted(out['metrics'])[:3]}"
+        except ValueError as e:
+            outcomes[off] = f"409: {e}"
+        shutil.rmtree(case)
+    assert len(outcomes) == len(offsets), outcomes

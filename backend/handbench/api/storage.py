@@ -4,6 +4,7 @@ it is complete, so a server killed mid-upload leaves every stored session intact
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -90,7 +91,11 @@ class Store:
     def add_session(self, staged: Path, subject: str, summary: dict) -> str:
         sid = uuid.uuid4().hex[:12]
         os.replace(staged, self.session_dir(sid))  # atomic: the folder appears complete
-        self._q("INSERT INTO sessions VALUES (?,?,?,?)", (sid, subject, time.time(), json.dumps(summary)))
+        try:
+            self._q("INSERT INTO sessions VALUES (?,?,?,?)", (sid, subject, time.time(), json.dumps(summary)))
+        except sqlite3.OperationalError as e:  # "database or disk is full": the folder goes again
+            shutil.rmtree(self.session_dir(sid), ignore_errors=True)
+            raise OSError(errno.ENOSPC, str(e)) from None
         return sid
 
     def sessions(self) -> list[dict]:

@@ -121,8 +121,8 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
             OSError) as e:
         import errno
 
-        if isinstance(e, OSError) and e.errno == errno.ENOSPC:
-            raise ArchiveError("size", "the server's disk is full; nothing was stored") from None
+        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EFBIG):
+            raise  # the server's storage, not the archive: the caller answers it
         if isinstance(e, (zipfile.BadZipFile,)) and "CRC" in str(e):
             raise ArchiveError(_short(name), "corrupt: its checksum (CRC-32) does not match") from None
         raise ArchiveError(_short(name), "corrupt: its compressed data cannot be read") from None

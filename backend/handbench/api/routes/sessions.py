@@ -19,6 +19,7 @@ from handbench.io.session import (SessionError, confined, load_session, named_fi
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 ERRORS = error_responses(400, 404, 413, 422)
+NO_ROOM = "the server's disk is full (or refuses a file this large): the session was not stored"
 
 
 def summary_of(session) -> dict:
@@ -53,8 +54,8 @@ def import_session(store, src_zip_or_dir, *, name: str | None = None) -> str:
         raise ApiError(422, "invalid_session", "; ".join(str(i) for i in e.issues[:20]),
                        field=f"{first.file}:{first.field}") from None
     except OSError as e:
-        if e.errno == errno.ENOSPC:
-            raise ApiError(507, "disk_full", "the server's disk is full: the session was not stored", "file") from None
+        if e.errno in (errno.ENOSPC, errno.EFBIG):
+            raise ApiError(507, "disk_full", NO_ROOM, "file") from None
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -70,8 +71,8 @@ async def _save(upload: UploadFile, dest, budget: list[int], limit_mb: int, fiel
                     raise ApiError(413, "too_large", f"upload larger than {limit_mb} MB", field)
                 f.write(chunk)
     except OSError as e:
-        if e.errno == errno.ENOSPC:
-            raise ApiError(507, "disk_full", "the server's disk is full: the session was not stored", field) from None
+        if e.errno in (errno.ENOSPC, errno.EFBIG):
+            raise ApiError(507, "disk_full", NO_ROOM, field) from None
         raise
 
 

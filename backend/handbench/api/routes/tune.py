@@ -12,6 +12,7 @@ from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import TuneRequest, TuneResult
 from handbench.api.routes import evaluator_or_409, found, has_recording, processable
+from handbench.filters import make_params
 from handbench.pipeline import Cancelled
 
 router = APIRouter(tags=["tune"])
@@ -36,11 +37,15 @@ async def tune(request: Request, session_id: str, body: TuneRequest) -> Response
 
 
 def _tune(app, session_id: str, body: TuneRequest, cancelled) -> Response:
+    try:
+        make_params(body.filter, body.params)
+    except ValueError as e:
+        raise ApiError(422, "invalid_gain", str(e), "params") from None
     ev = evaluator_or_409(app, session_id)
     try:
         out = ev.tune(body.filter, body.params, body.recording, cancelled=cancelled)
-    except ValueError as e:
-        raise ApiError(422, "invalid_gain", str(e), "params") from None
+    except ValueError as e:  # the recording's data cannot give what was asked (the gains were valid)
+        raise ApiError(409, "not_processable", str(e), "recording") from None
     app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
     result = TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
     # encoded here, in the worker thread, once: not validated again and re-encoded on the event loop
