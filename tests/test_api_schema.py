@@ -30,3 +30,19 @@ def test_no_server_errors(case):
         body = response.json()
         assert set(body) == {"code", "message", "field"} and body["message"]
     case.validate_response(response, checks=(status_code_conformance,))
+
+
+def test_stateful_sequences_never_answer_5xx():
+    """Sequences of calls chained through the schema's links (schemathesis infers them: a session's
+    id from the list feeds its runs, tune, viewer and delete; a run's id its result and report; a
+    study's id its statistics and optimisations)."""
+    class Machine(schema.as_state_machine()):
+        def validate_response(self, response, case, **kwargs):
+            assert response.status_code < 500, (case.method, case.path, response.status_code, response.text[:300])
+            ctype = (response.headers.get("content-type") or [""])[0]  # schemathesis keeps header lists
+            if response.status_code >= 400 and ctype.startswith("application/json"):
+                body = response.json()
+                assert set(body) == {"code", "message", "field"} and body["message"]
+
+    Machine.run(settings=settings(max_examples=40, stateful_step_count=8, deadline=None, derandomize=True,
+                                  suppress_health_check=list(HealthCheck)))
