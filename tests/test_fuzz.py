@@ -106,10 +106,11 @@ def _local(data: bytes, name: bytes) -> int:
 
 def patched(data: bytes, name: bytes, **fields) -> bytes:
     """The zip with ``name``'s header fields overwritten in the local and the central header:
-    ``flags``, ``method``, ``size`` (uncompressed, declared)."""
+    ``version`` (needed to extract), ``flags``, ``method``, ``size`` (uncompressed, declared)."""
     b = bytearray(data)
     c, lo = _central(data, name), _local(data, name)
-    for off, base in ((c, {"flags": 8, "method": 10, "size": 24}), (lo, {"flags": 6, "method": 8, "size": 22})):
+    for off, base in ((c, {"version": 6, "flags": 8, "method": 10, "size": 24}),
+                      (lo, {"version": 4, "flags": 6, "method": 8, "size": 22})):
         for k, v in fields.items():
             struct.pack_into("<H" if k != "size" else "<I", b, off + base[k], v)
     return bytes(b)
@@ -122,6 +123,7 @@ def test_zip_headers_that_lie(guarded, small):
         "declares 1 KiB, holds more": (patched(good, name, size=1024), "glove/rest.csv"),
         "encrypted": (patched(good, name, flags=1), "encrypted"),
         "compression method 99": (patched(good, name, method=99), "compression method 99 is not supported"),
+        "needs zip version 14.8 (found by bench/fuzz.py)": (patched(good, name, version=148), "not a readable .zip file"),
     }
     for what, (data, expect) in cases.items():
         body = assert_clean_4xx(upload(guarded, data), 422)

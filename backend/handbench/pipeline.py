@@ -82,6 +82,12 @@ def session_calibration(session, *, refit: bool = False, progress=None):
     return cal
 
 
+def _finite_or_none(x: float) -> float | None:
+    import math
+
+    return x if math.isfinite(x) else None
+
+
 def _has(session, rec_id: str) -> bool:
     try:
         session.recording(rec_id)
@@ -344,16 +350,27 @@ class Evaluator:
         return self._optical[rec_id]
 
     def clock(self, rec_id: str) -> tuple[float, float]:
-        """``(offset, drift)`` of the recording's VICON clock: frame ``j`` lies at glove time
-        ``offset + j / (rate (1 + drift))``, found by cross-correlating the finger flexion angles of
-        the glove (Madgwick, paper gains) and of VICON.  The drift is measured on the longest VICON
-        recording (one clock) and used for all — when that recording lasts at least
-        ``_DRIFT_MIN_S``: on a shorter one the lag noise (a few ms) would swamp it, and it is taken
-        as zero."""
-        from handbench.metrics.sync import estimate_clock
+        """``(offset, drift)`` of the recording's VICON clock (:meth:`sync`)."""
+        s = self.sync(rec_id)
+        return s.offset_s, s.drift
+
+    def sync(self, rec_id: str):
+        """The recording's VICON clock (:class:`~handbench.metrics.sync.Sync`): frame ``j`` lies at
+        glove time ``offset + j / (rate (1 + drift))``, found by cross-correlating the finger flexion
+        angles of the glove (Madgwick, paper gains) and of VICON — or as the manifest gives it
+        (``vicon_sync``).  The drift is measured on the longest VICON recording (one clock) and used
+        for all — when that recording lasts at least ``_DRIFT_MIN_S``: on a shorter one the lag noise
+        (a few ms) would swamp it, and it is taken as zero.  ``ValueError`` naming the recording when
+        it cannot be synchronised."""
+        from handbench.metrics.sync import Sync, synchronise
         from handbench.optical.angles import OPTICAL_DOFS
 
         if rec_id not in self._offset:
+            given = self.session.recording(rec_id).vicon_sync
+            if given is not None:
+                self._offset[rec_id] = Sync(offset_s=given["offset_s"], drift=given["drift"], correlation=float("nan"),
+                                            sharpness=float("nan"), source="manifest")
+                return self._offset[rec_id]
             names = self.model.joint_names
             dofs = [d for d in OPTICAL_DOFS if not d.endswith("_abd")]
 
@@ -362,13 +379,15 @@ class Evaluator:
                 t_v, ang, _ = self.optical(rid)
                 return imu, self.glove(rid).t_s, ang[:, [OPTICAL_DOFS.index(d) for d in dofs]], 1.0 / (t_v[1] - t_v[0])
 
-            longest = max((r for r in self.session.recordings if r.vicon is not None),
+            longest = max((r for r in self.session.recordings if r.vicon is not None and r.vicon_sync is None),
                           key=lambda r: r.vicon.points_m.shape[0])
             if longest.id not in self._offset:
                 long_enough = longest.vicon.points_m.shape[0] / longest.vicon.rate_hz >= _DRIFT_MIN_S
-                self._offset[longest.id] = estimate_clock(*signals(longest.id), drift=None if long_enough else 0.0)
+                self._offset[longest.id] = synchronise(*signals(longest.id), drift=None if long_enough else 0.0,
+                                                       what=f"recording {longest.id}")
             if rec_id != longest.id:
-                self._offset[rec_id] = estimate_clock(*signals(rec_id), drift=self._offset[longest.id][1])
+                self._offset[rec_id] = synchronise(*signals(rec_id), drift=self._offset[longest.id].drift,
+                                                   what=f"recording {rec_id}")
         return self._offset[rec_id]
 
     def vicon_glove_times(self, rec_id: str):
@@ -588,7 +607,9 @@ class Evaluator:
                                           if r.kind in ("static_grasps", "circular_pointing")}
             if progress:
                 progress(name)
-        result["sync"] = {rid: {"offset_s": o, "drift": d} for rid, (o, d) in self._offset.items()}
+        result["sync"] = {rid: {"offset_s": x.offset_s, "drift": x.drift, "correlation": _finite_or_none(x.correlation),
+                                "sharpness": _finite_or_none(x.sharpness), "confidence": x.confidence,
+                                "source": x.source, "note": x.note} for rid, x in self._offset.items()}
         result["provenance"] = {"software": f"handbench {__version__}", "input_sha256": h.hexdigest(),
                                 "calibration_sha256": self.calibration.provenance["input_sha256"],
                                 "joint_angles": self.method, "sync_reference": f"{_SYNC_FILTER} (paper gains)"}

@@ -118,8 +118,14 @@ class AlgorithmResult(BaseModel):
 
 
 class SyncInfo(BaseModel):
+    """How a recording's VICON clock was put on the glove's (frame j at offset_s + j / (rate (1 + drift)))."""
     offset_s: float
     drift: float
+    correlation: float | None = Field(None, description="peak correlation of the joint-angle rates (0–1); none when given")
+    sharpness: float | None = Field(None, description="the peak over the best lag > 0.5 s away (≈ 1: ambiguous)")
+    confidence: Literal["high", "medium", "low", "given"] = "high"
+    source: Literal["estimated", "manifest"] = "estimated"
+    note: str = ""
 
 
 class Provenance(BaseModel):
@@ -156,7 +162,7 @@ class StudyRequest(RunRequest):
     filters: list[FilterName] = Field(default_factory=lambda: ["ekf", "gncf", "madgwick"], min_length=2,
                                       description="default: the paper's three (add vqf to compare it too)")
     name: str = Field(min_length=1, max_length=200)
-    session_ids: list[str] = Field(min_length=3, description="at least three subjects' sessions")
+    session_ids: list[str] = Field(min_length=3, max_length=500, description="at least three subjects' sessions")
 
 
 class StudyInfo(BaseModel):

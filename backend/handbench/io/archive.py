@@ -138,14 +138,14 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
     those are extracted (a named file missing from the archive is left for the loader to report)."""
     try:
         z = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+    except Exception:  # zipfile raises many kinds on a broken archive (NotImplementedError for a bad version field)
         raise ArchiveError("file", "not a readable .zip file") from None
     with z:
         try:
             files = _members(z)
-        except (ValueError, OSError) as e:
-            if isinstance(e, ArchiveError):
-                raise
+        except ArchiveError:
+            raise
+        except Exception:  # a central directory that decodes to nonsense
             raise ArchiveError("file", "not a readable .zip file") from None
         manifests = sorted((n for n in files if PurePosixPath(n).name == "session.json"),
                            key=lambda n: (n.count("/"), n))

@@ -99,6 +99,8 @@ class Recording:
     events: tuple[Event, ...]
     glove_file: str
     vicon_file: str | None
+    #: the VICON clock given by hand (``{"offset_s", "drift"}``), used instead of estimating it
+    vicon_sync: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -349,6 +351,20 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
                 issues.append(SessionIssue("session.json", f"{where}vicon", _OUTSIDE))
             elif not vpath.is_file():
                 issues.append(SessionIssue(_show_name(vfile), "file", "missing file"))
+        vsync = rec.get("vicon_sync") if isinstance(rec, dict) else None
+        if vsync is not None:
+            ok = isinstance(vsync, dict) and set(vsync) <= {"offset_s", "drift"} and "offset_s" in vsync and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in vsync.values())
+            if not ok or abs(vsync.get("offset_s", 0)) > 1e6 or abs(vsync.get("drift", 0)) > 1e-3:
+                issues.append(SessionIssue("session.json", f"{where}vicon_sync",
+                                           "must be {\"offset_s\": seconds, \"drift\": fraction} (|drift| ≤ 0.001; "
+                                           "drift optional)"))
+                vsync = None
+            elif vfile is None:
+                issues.append(SessionIssue("session.json", f"{where}vicon_sync", "given for a recording without VICON"))
+                vsync = None
+            else:
+                vsync = {"offset_s": float(vsync["offset_s"]), "drift": float(vsync.get("drift", 0.0))}
         if None in (rid, kind, gpath):
             continue
         n_before = len(issues)
@@ -356,7 +372,7 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
         if len(issues) == n_before and gdata is not None:
             recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=None, events=events,
-                                        glove_file=gfile, vicon_file=vfile))
+                                        glove_file=gfile, vicon_file=vfile, vicon_sync=vsync))
     if read_vicon and not issues:  # all C3D files at once, each parsed in its own process
         with_vicon = [i for i, r in enumerate(recordings) if r.vicon_file]
         data = read_c3d_many([confined(root, recordings[i].vicon_file) for i in with_vicon])

@@ -32,8 +32,17 @@ def render_session_html(result: dict) -> str:
     divs, plots = figure_html(session_figures(result))
     params = params_html({a: result["algorithms"][a]["params"] for a in algos})
     prov = result["provenance"]
-    sync = "".join(f"<li>{html.escape(r)}: VICON offset {s['offset_s']:.4f} s, drift {s['drift'] * 1e6:.1f} ppm</li>"
-                   for r, s in result.get("sync", {}).items())
+    def evidence(s):
+        if s.get("source") == "manifest":
+            return " (given in the manifest)"
+        if s.get("correlation") is None:
+            return ""
+        note = f"; {html.escape(s['note'])}" if s.get("note") else ""
+        sharp = "no other lag close" if s.get("sharpness") is None else f"peak {s['sharpness']:.2f}× the next lag"
+        return f" (confidence {s['confidence']}: correlation {s['correlation']:.2f}, {sharp}{note})"
+
+    sync = "".join(f"<li>{html.escape(r)}: VICON offset {s['offset_s']:.4f} s, drift {s['drift'] * 1e6:.1f} ppm"
+                   f"{evidence(s)}</li>" for r, s in result.get("sync", {}).items())
     return f"""<!doctype html><html lang=en><head><meta charset=utf-8>
 <title>handbench — session {html.escape(result['session'])}</title><style>{_CSS}</style>
 <script>{plotly.offline.get_plotlyjs()}</script></head><body>

@@ -12,8 +12,13 @@ from handbench.filters import make_params
 def found(row: dict | None, kind: str, key: str, field: str) -> dict:
     """A stored row, or a 404 naming the ``kind`` and ``key`` looked for."""
     if row is None:
-        raise ApiError(404, "not_found", f"no {kind} {key!r}", field)
+        raise ApiError(404, "not_found", f"no {kind} {short(key)!r}", field)
     return row
+
+
+def short(text: str, limit: int = 64) -> str:
+    """A value from the request, cut short for a message."""
+    return text if len(text) <= limit else text[:limit - 1] + "…"
 
 
 def finished(row: dict, kind: str, key: str, field: str) -> dict:
@@ -27,7 +32,7 @@ def finished(row: dict, kind: str, key: str, field: str) -> dict:
 def has_recording(session: dict, sid: str, recording: str) -> None:
     """A 404 naming the recording when the session has none of that id."""
     if recording not in {r["id"] for r in session["recordings"]}:
-        raise ApiError(404, "not_found", f"session {sid} has no recording {recording!r}", "recording")
+        raise ApiError(404, "not_found", f"session {sid} has no recording {short(recording)!r}", "recording")
 
 
 def processable(session: dict, sid: str, *, full: bool) -> None:

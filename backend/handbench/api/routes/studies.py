@@ -11,7 +11,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
-from handbench.api.routes import attachment, check_overrides, finished, found, processable
+from handbench.api.routes import attachment, check_overrides, finished, found, processable, short
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -29,9 +29,11 @@ def _result(request: Request, study_id: str) -> dict:
 @router.post("", response_model=StudyInfo, status_code=202, responses=ERRORS)
 def create_study(request: Request, body: StudyRequest) -> StudyInfo:
     store = request.app.state.store
-    unknown = [s for s in body.session_ids if store.session(s) is None]
+    unknown = list(dict.fromkeys(s for s in body.session_ids if store.session(s) is None))
     if unknown:
-        raise ApiError(404, "not_found", f"no session(s) {', '.join(unknown)}", "session_ids")
+        more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+        raise ApiError(404, "not_found", f"no session(s) {', '.join(short(u) for u in unknown[:5])}{more}",
+                       "session_ids")
     if len(set(body.session_ids)) != len(body.session_ids):
         raise ApiError(422, "invalid_request", "a session is listed twice", "session_ids")
     subjects = [store.session(s)["subject"] for s in body.session_ids]
