@@ -105,3 +105,60 @@ def test_bad_study_requests(setup):
     assert r.status_code == 422 and r.json()["code"] == "invalid_gain"
     r = c.get("/api/studies/nope/statistics")
     assert r.status_code == 404
+
+
+def broken_copy(src: Path, dest: Path) -> Path:
+    """A fourth subject that passes the upload's checks but cannot be evaluated: its static-grasp
+    VICON recording holds a hand that never moves, so nothing synchronises it with the glove."""
+    import json
+    import shutil
+
+    import numpy as np
+
+    from handbench.io.c3d import read_c3d, write_c3d
+    from handbench.model import load_hand_model
+
+    shutil.copytree(src, dest, ignore=shutil.ignore_patterns("calibration.json"))
+    man = json.loads((dest / "session.json").read_text())
+    man["subject"]["id"] = "S99"
+    (dest / "session.json").write_text(json.dumps(man))
+    v = read_c3d(dest / "vicon/static_grasps.c3d")
+    still = np.tile(load_hand_model(man["subject"]["hand_length_m"]).marker_positions(np.zeros(20)),
+                    (v.points_m.shape[0], 1, 1))
+    write_c3d(dest / "vicon/static_grasps.c3d", list(load_hand_model(0.19).marker_names), still, v.rate_hz)
+    return dest
+
+
+def test_a_study_survives_a_session_that_cannot_be_evaluated(setup, tmp_path):
+    from handbench.cli import main
+
+    c, ids, paths = setup
+    bad = broken_copy(paths[0], tmp_path / "S99")
+    r = c.post("/api/sessions", files={"file": ("S99.zip", zip_of(bad), "application/zip")})
+    assert r.status_code == 201, r.text
+    bad_id = r.json()["id"]
+    r = c.post("/api/studies", json={"name": "four", "session_ids": [*ids, bad_id], "filters": ["madgwick", "gncf"]})
+    assert r.status_code == 202, r.text
+    stid = r.json()["id"]
+    t0 = time.time()
+    while c.get(f"/api/studies/{stid}").json()["status"] not in ("done", "failed") and time.time() - t0 < 240:
+        time.sleep(0.3)
+    assert c.get(f"/api/studies/{stid}").json()["status"] == "done"
+    st = c.get(f"/api/studies/{stid}/statistics").json()
+    assert st["subjects"] == ["S01", "S02", "S03"] and st["provenance"]["sessions"] == ids
+    [ex] = st["excluded"]
+    assert ex["session"] == bad_id
+    assert ex["reason"].startswith("recording static_grasps: the VICON and glove joint angles do not move together")
+    html = c.get(f"/api/studies/{stid}/report").text
+    assert 'id="excluded"' in html and "do not move together" in html
+    # the command line: the same report, the exclusion on stderr, exit code 3
+    out = tmp_path / "report.html"
+    assert main(["report", *map(str, paths), str(bad), "--filters", "madgwick", "gncf", "--out", str(out)]) == 3
+    assert 'id="excluded"' in out.read_text()
+    # with fewer than three left, the study fails and names what it excluded
+    r = c.post("/api/studies", json={"name": "two", "session_ids": [ids[0], ids[1], bad_id], "filters": ["madgwick", "gncf"]})
+    stid = r.json()["id"]
+    t0 = time.time()
+    while (info := c.get(f"/api/studies/{stid}").json())["status"] not in ("done", "failed") and time.time() - t0 < 240:
+        time.sleep(0.3)
+    assert info["status"] == "failed" and "2 of 3 could be evaluated" in info["error"] and "do not move together" in info["error"]

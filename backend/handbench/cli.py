@@ -279,7 +279,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
         print(f"{r['label']:<42}" + "".join(f"{c:>16}" for c in r["cells"]) + f"   {r['test']}")
     for p in written:
         print(f"written: {p}")
-    return 0
+    for e in study["excluded"]:
+        print(f"handbench: excluded {e['session']}: {e['reason']}", file=sys.stderr)
+    return 3 if study["excluded"] else 0  # 3: the report was made without the sessions listed
 
 
 def _parse_grid(items: list[str], filters) -> dict[str, dict[str, list[float]]]:

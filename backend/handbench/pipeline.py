@@ -643,9 +643,23 @@ def find_sessions(paths) -> list[Path]:
 
 
 def _evaluate_session(item) -> dict:
-    """One session's evaluation (a worker's task: module level, picklable arguments)."""
+    """One session's evaluation (a worker's task: module level, picklable arguments), or
+    ``{"excluded": reason}`` when it cannot be evaluated: a study goes on without it."""
+    import logging
+
+    from handbench.io.session import SessionError
+
     root, filters, overrides, method, traces = item
-    res = Evaluator(root, method=method).evaluate(filters, overrides, traces=traces)
+    try:
+        res = Evaluator(root, method=method).evaluate(filters, overrides, traces=traces)
+    except SessionError as e:
+        more = f" (and {len(e.issues) - 3} more problems)" if len(e.issues) > 3 else ""
+        return {"excluded": "invalid session: " + "; ".join(str(i) for i in e.issues[:3]) + more}
+    except ValueError as e:  # what the data cannot give (calibration, synchronisation, a missing recording)
+        return {"excluded": str(e)}
+    except Exception as e:  # a bug: logged with its traceback; the study says the session was left out
+        logging.getLogger("handbench.pipeline").error("evaluating %s failed", root, exc_info=e)
+        return {"excluded": f"unexpected error while evaluating it ({type(e).__name__}); the log has the details"}
     if not traces:
         res.pop("traces", None)
     return res
@@ -656,6 +670,8 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
               executor=None) -> dict:
     """Evaluate every session and compute the study statistics of every Table II metric.
 
+    A session that cannot be evaluated is left out, listed in ``excluded`` with its reason (its
+    ``index`` in the sessions found); fewer than three evaluated is a ``ValueError`` naming them.
     The sessions are evaluated through ``executor`` (:mod:`handbench.executor`; default: local
     processes, up to two); ``progress`` gets ``"k/n"`` as each one finishes."""
     import numpy as np
@@ -681,10 +697,17 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
     finally:
         if own:
             executor.close()
-    example_trace = {name: results[0]["traces"][name] for name in filters}
-    results[0].pop("traces")
-    subjects = [r["session"] for r in results]
-    per_subject = results
+    # a session that cannot be evaluated is left out with its reason (the paper excluded trials too)
+    excluded = [{"index": i, "session": str(sessions[i]), "reason": r["excluded"]}
+                for i, r in enumerate(results) if "excluded" in r]
+    per_subject = [r for r in results if "excluded" not in r]
+    if len(per_subject) < 3:
+        why = "; ".join(f"{Path(e['session']).name}: {e['reason']}" for e in excluded)
+        raise ValueError(f"a study needs at least 3 evaluated subjects, {len(per_subject)} of {len(results)} "
+                         f"could be evaluated — excluded: {why}")
+    example_trace = {name: results[0]["traces"][name] for name in filters} if "traces" in results[0] else {}
+    results[0].pop("traces", None)
+    subjects = [r["session"] for r in per_subject]
     if len(set(subjects)) != len(subjects):
         raise ValueError(f"two sessions have the same subject id: {subjects}")
     tables = {f: np.array([[r["algorithms"][a]["table_ii"][f] for a in filters] for r in per_subject])
@@ -693,8 +716,9 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
         "algorithms": list(filters), "subjects": subjects, "method": method,
         "tables": {f: t.tolist() for f, t in tables.items()},
         "statistics": study_statistics(tables, list(filters)),
-        "per_subject": per_subject, "example_traces": example_trace,
-        "provenance": {"software": f"handbench {__version__}", "sessions": [str(s) for s in sessions],
+        "per_subject": per_subject, "example_traces": example_trace, "excluded": excluded,
+        "provenance": {"software": f"handbench {__version__}",
+                       "sessions": [str(s) for i, s in enumerate(sessions) if i not in {e["index"] for e in excluded}],
                        "inputs_sha256": [r["provenance"]["input_sha256"] for r in per_subject],
                        "params": {a: per_subject[0]["algorithms"][a]["params"] for a in filters}},
     }

@@ -98,7 +98,10 @@ class Jobs:
                                   params["overrides"], method=params["method"], progress=progress, executor=executor)
             finally:
                 executor.close()
-            study["provenance"]["sessions"] = list(sessions)  # ids, not the store's paths
+            left_out = {e["index"] for e in study["excluded"]}
+            study["provenance"]["sessions"] = [s for i, s in enumerate(sessions) if i not in left_out]  # ids, not paths
+            for e in study["excluded"]:
+                e["session"] = sessions[e["index"]]
             self.store.save_result(f"study-{stid}", study)
             self.store.update_study(stid, status="done", progress=1.0, finished=time.time())
         except Exception as e:  # keep the server alive; the study says what went wrong

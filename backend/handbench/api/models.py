@@ -232,9 +232,16 @@ class TableRow(BaseModel):
     posthoc: str
 
 
+class ExcludedSession(BaseModel):
+    """A session a study had to leave out, and why."""
+    session: str = Field(description="its id (its folder in the command line's report)")
+    reason: str
+
+
 class StudyStatistics(BaseModel):
     algorithms: list[FilterName]
     subjects: list[str]
+    excluded: list[ExcludedSession] = Field(default_factory=list, description="sessions left out, with the reason")
     method: str
     table_ii: list[TableRow]
     tables: dict[str, list[list[float | None]]] = Field(description="per metric: subjects × algorithms")

@@ -62,9 +62,20 @@ Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonfe
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
 <h2>Figures</h2>{divs}
 {_replay_section(replay)}
+{_excluded_section(study)}
 <h2>Parameters</h2><ul id="params">{params}</ul>
 <h2>Provenance</h2><p>{html.escape(study['provenance']['software'])}</p><ul id="provenance">{sessions}</ul>
 <script>{plots}</script></body></html>"""
+
+
+def _excluded_section(study: dict) -> str:
+    left = study.get("excluded") or []
+    if not left:
+        return ""
+    items = "".join(f"<li><code>{html.escape(Path(str(e['session'])).name)}</code>: {html.escape(e['reason'])}</li>"
+                    for e in left)
+    return (f"<h2>Excluded</h2><p>{len(left)} session(s) could not be evaluated and are not in Table II or its "
+            f"statistics:</p><ul id=\"excluded\">{items}</ul>")
 
 
 def _replay_section(replay: str | None) -> str:

@@ -104,6 +104,13 @@ export function StudyPage() {
           </tbody>
         </table>
       )}
+      {stats && (stats.excluded ?? []).length > 0 && (
+        <div className="excluded" data-testid="study-excluded">
+          <h3>Excluded ({(stats.excluded ?? []).length})</h3>
+          <p>These sessions could not be evaluated; Table II and its statistics are without them.</p>
+          <ul>{(stats.excluded ?? []).map((e) => <li key={e.session}><code>{e.session}</code>: {e.reason}</li>)}</ul>
+        </div>
+      )}
       {stats && open?.status === "done" && <Optimise study={open} />}
     </main>
   );

@@ -77,6 +77,7 @@ def study_statistics(request: Request, study_id: str) -> dict:
 
     res = _result(request, study_id)
     out = {k: res[k] for k in ("algorithms", "subjects", "method", "tables", "statistics", "provenance")}
+    out["excluded"] = [{"session": e["session"], "reason": e["reason"]} for e in res.get("excluded", [])]
     out["table_ii"] = table_ii_rows(res)
     return out
 
