@@ -99,28 +99,65 @@ def test_unknown_sensor_in_manifest_and_in_columns(session_dir):
     assert "unknown sensor or column(s): M_PRX" in issues_of(session_dir)
 
 
-def test_non_monotonic_and_duplicated_timestamps(session_dir):
-    def swap(df):
-        df.loc[10, "t_s"], df.loc[11, "t_s"] = df.loc[11, "t_s"], df.loc[10, "t_s"]
-    edit_table(session_dir, swap)
-    assert "timestamps go backwards at rows 11" in issues_of(session_dir)
+def test_imperfect_streams_are_data_placed_on_the_grid(session_dir, capsys):
+    """What a wireless glove writes: 5 % of the rows dropped, 10 duplicated, timestamps jittered by
+    up to ±1 ms, two rows swapped, a sensor silent for 0.3 s, a few NaN samples.  The loader puts
+    every row back on its instant of the 200 Hz grid, bridges the gyro linearly, leaves acc/mag NaN,
+    and counts all of it."""
+    clean = load_session(session_dir).recording("rest").glove
+    rng = np.random.default_rng(7)
+    original = pd.read_csv(session_dir / "glove/rest.csv")
+    df = original.copy()
+    df.loc[200:259, ["I_PRX_gx", "I_PRX_gy", "I_PRX_gz", "I_PRX_ax", "I_PRX_ay", "I_PRX_az"]] = np.nan  # 0.3 s silent
+    df.loc[[30, 76], "H_IM_ax"] = np.nan  # acc rows (every 2nd): acc samples 15 and 38
+    dropped = np.sort(rng.choice(np.arange(1, 399), size=20, replace=False))
+    df = df.drop(index=dropped)
+    df["t_s"] = df["t_s"] + rng.uniform(-1e-3, 1e-3, len(df))
+    dups = df.iloc[rng.choice(len(df), size=10, replace=False)]
+    df = pd.concat([df, dups]).sort_index(kind="stable")
+    df.iloc[[50, 51]] = df.iloc[[51, 50]].to_numpy()  # out of order
+    df.to_csv(session_dir / "glove/rest.csv", index=False)
+
+    g = load_session(session_dir).recording("rest").glove
+    rep = g.stream
+    assert g.gyr_rad_s.shape == clean.gyr_rad_s.shape == (3, 400, 3)
+    np.testing.assert_allclose(g.t_s, clean.t_s, atol=2e-4)  # the grid, to the jitter's mean
+    assert (rep.rows, rep.duplicates, rep.missing_samples, rep.out_of_order) == (390, 10, 20, 1)
+    assert rep.max_jitter_ms <= 1.2 and rep.gaps == len(np.split(dropped, np.flatnonzero(np.diff(dropped) > 1) + 1))
+    present = np.setdiff1d(np.arange(400), dropped)
+    np.testing.assert_array_equal(g.gyr_rad_s[0, present], clean.gyr_rad_s[0, present])  # rows untouched
+    for i in dropped[:3]:  # a dropped instant is the line between its neighbours
+        lo, hi = present[present < i].max(), present[present > i].min()
+        w = (i - lo) / (hi - lo)
+        np.testing.assert_allclose(g.gyr_rad_s[0, i], (1 - w) * clean.gyr_rad_s[0, lo] + w * clean.gyr_rad_s[0, hi])
+    silent = set(range(200, 260))
+    assert rep.gyr_bridged == {"H_IM": 20, "I_PRX": len(silent | set(dropped.tolist())), "I_DST": 20}
+    acc_gone = {i // 2 for i in dropped.tolist() if i % 2 == 0}
+    assert rep.acc_missing == {"H_IM": len(acc_gone | {15, 38}), "I_PRX": len(acc_gone | set(range(100, 130))),
+                               "I_DST": len(acc_gone)}
+    assert np.isnan(g.acc_m_s2[1, 100:130]).all() and np.isnan(g.acc_m_s2[0, [15, 38]]).all()
+    kept = sorted(set(range(200)) - acc_gone - {15, 38})
+    np.testing.assert_array_equal(g.acc_m_s2[0, kept], clean.acc_m_s2[0, kept])
+    assert main(["check", str(session_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "20 of 400 samples missing" in out and "10 duplicated rows dropped" in out and "I_PRX" in out
+
+
+def test_a_calibration_recording_with_too_little_data_is_refused(session_dir):
+    edit_manifest(session_dir, lambda d: d["recordings"][0].update(kind="sensor_calibration", events=[]))
+    edit_table(session_dir, lambda df: df.__setitem__("I_DST_gx", df["I_DST_gx"].where(~df.index.isin(range(100, 250)))))
+    text = issues_of(session_dir)
+    assert "glove/rest.csv: I_DST_g*: too little data for a calibration recording: 37.5 % of the gyroscope " \
+           "samples missing, the longest gap 0.75 s" in text
+
+
+def test_timestamps_that_are_not_a_stream(session_dir):
+    edit_table(session_dir, lambda df: df.__setitem__("t_s", df["t_s"].where(df.index < 200, df["t_s"] + 100.0)))
+    assert "a clock jump, not dropped packets" in issues_of(session_dir)
     shutil.rmtree(session_dir)
     make_session(session_dir)
-
-    def dup(df):
-        df.loc[20, "t_s"] = df.loc[19, "t_s"]
-    edit_table(session_dir, dup)
-    assert "duplicated timestamps at rows 20" in issues_of(session_dir)
-
-
-def test_nan_runs(session_dir):
-    def hole(df):
-        df.loc[100:104, "I_PRX_gx"] = np.nan
-        df.loc[40:48, "H_IM_ax"] = np.nan
-    edit_table(session_dir, hole)
-    text = issues_of(session_dir)
-    assert "I_PRX_g*: NaN run(s) in gyr at rows 100–104" in text
-    assert "H_IM_a*: NaN run(s) in acc at rows 40–48" in text
+    edit_table(session_dir, lambda df: df.__setitem__("t_s", np.nan))
+    assert "t_s: fewer than two rows with a timestamp" in issues_of(session_dir)
 
 
 def test_wrong_rate(session_dir):

@@ -117,6 +117,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
         g = r.glove
         entry = {"id": r.id, "kind": r.kind, "duration_s": round(g.duration_s, 3), "events": len(r.events),
                  "gyr_rate_hz": g.gyr_rate_hz, "acc_rate_hz": g.acc_rate_hz, "glove": r.glove_file}
+        if g.stream is not None:
+            entry["stream"] = dataclasses.asdict(g.stream)
+            entry["stream"]["imperfect"] = g.stream.summary()
         if r.vicon is not None:
             n_gaps, n_long, frac = _gap_stats(r.vicon.points_m)
             entry["vicon"] = {"file": r.vicon_file, "markers": len(r.vicon.labels), "rate_hz": r.vicon.rate_hz,
@@ -140,6 +143,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
                 f"({v['gaps_over_20_frames']} > 20 frames), {100 * v['missing_fraction']:.1f} % missing") if v else "-"
         print(f"{e['id']:<26} {e['kind']:<26} {e['duration_s']:8.1f}s {e['gyr_rate_hz']:>5g}/{e['acc_rate_hz']:<6g} "
               f"{e['events']:>6}  {vtxt}")
+    for e in recs:  # what placing the rows on the time grid found (accepted: the data is usable)
+        if e.get("stream", {}).get("imperfect"):
+            print(f"warning: {e['id']}: {e['stream']['imperfect']}")
     print("valid")
     return 0
 

@@ -15,6 +15,9 @@ class RecordingInfo(BaseModel):
     duration_s: float
     events: int
     has_vicon: bool
+    missing_samples: int = Field(0, description="glove instants without a row (dropped packets)")
+    gaps: list[list[float]] = Field(default_factory=list, description="the first 50 gaps, each [start, end] s glove time")
+    imperfect: str = Field("", description="what placing the glove's rows on the time grid found, in words")
 
 
 class SessionInfo(BaseModel):

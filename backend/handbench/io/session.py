@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from handbench.io.c3d import MarkerData, read_c3d_many
+from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
 
 __all__ = ["RECORDING_KINDS", "GRASPS", "Event", "GloveData", "Recording", "Session", "SessionIssue",
@@ -84,6 +85,8 @@ class GloveData:
     has_mag: np.ndarray  # (S,)
     gyr_rate_hz: float
     acc_rate_hz: float
+    #: what placing the rows on the time grid found and did (None for data made in memory)
+    stream: StreamReport | None = field(default=None, compare=False, repr=False)
 
     @property
     def duration_s(self) -> float:
@@ -368,7 +371,7 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         if None in (rid, kind, gpath):
             continue
         n_before = len(issues)
-        gdata = _read_glove(gpath, _show_name(gfile), sensors, mags, gr, ar, k, conv, issues)
+        gdata = _read_glove(gpath, _show_name(gfile), sensors, mags, gr, ar, k, conv, issues, kind)
         events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
         if len(issues) == n_before and gdata is not None:
             recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=None, events=events,
@@ -457,8 +460,11 @@ def _unreadable(path: Path, e: Exception) -> str:
     return f"not a readable {kind} table"
 
 
-def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveData | None:
-    """``path``: the table (already confined to the session folder); ``gfile``: its name in messages."""
+def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) -> GloveData | None:
+    """``path``: the table (already confined to the session folder); ``gfile``: its name in
+    messages; ``kind``: the recording's (a calibration recording must be nearly complete).  Rows
+    are placed on the nominal time grid (:mod:`handbench.io.stream`): missing samples NaN (acc,
+    mag) or bridged (gyro), duplicates dropped, all of it counted in ``GloveData.stream``."""
     import pandas as pd
 
     if not path.is_file():
@@ -504,77 +510,113 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues) -> GloveDat
             issues.append(SessionIssue(gfile, c, _not_numeric(col)))
     if len(issues) > n_before:
         return None
-    t = df["t_s"].to_numpy(dtype=np.float64)
-    n = t.shape[0]
+    report = StreamReport()
+    placed = place_on_grid(df["t_s"].to_numpy(dtype=np.float64), gr, report)
+    if isinstance(placed, str):
+        issues.append(SessionIssue(gfile, "t_s", placed))
+        return None
+    table = df.to_numpy(dtype=np.float64, na_value=np.nan)[placed.rows]  # one conversion, rows in time order
+    colidx = {c: i for i, c in enumerate(df.columns)}
+    index = placed.index
+    # acc/mag lie on every k-th grid instant; which ones (the phase) the rows say: the first
+    # sensor's accelerometer decides, and the grid starts at one of its instants
+    acc_at = np.isfinite(table[:, colidx[f"{sensors[0]}_ax"]]) if sensors else np.zeros(len(index), bool)
+    shift = 0
+    if acc_at.any():
+        shift = int(np.bincount(index[acc_at] % k, minlength=k).argmax())
+        if shift:
+            keep = index >= shift
+            table, index, acc_at = table[keep], index[keep] - shift, acc_at[keep]
+    n = int(index[-1]) + 1 if index.size else 0
     if n < 2:
         issues.append(SessionIssue(gfile, "t_s", "fewer than two samples"))
         return None
-    dt = np.diff(t)
-    if np.any(~np.isfinite(t)):
-        issues.append(SessionIssue(gfile, "t_s", f"timestamps missing at rows {_fmt_runs(_runs(~np.isfinite(t)))}"))
-        return None
-    if np.any(dt < 0):
-        issues.append(SessionIssue(gfile, "t_s", f"timestamps go backwards at rows {_fmt_runs(_runs(np.r_[False, dt < 0]))}"))
-    if np.any(dt == 0):
-        issues.append(SessionIssue(gfile, "t_s", f"duplicated timestamps at rows {_fmt_runs(_runs(np.r_[False, dt == 0]))}"))
-    if len(issues) > n_before:
-        return None
-    rate = 1.0 / float(np.median(dt))
-    if abs(rate - gr) > 0.01 * gr:
-        issues.append(SessionIssue(gfile, "t_s", f"sampled at {rate:.2f} Hz, but the manifest says gyr_rate_hz = {gr}"))
-        return None
-    gaps = np.flatnonzero(dt > 1.5 / gr)
-    if gaps.size:
-        issues.append(SessionIssue(gfile, "t_s", f"gaps in the timestamps after rows {', '.join(map(str, gaps[:5] + 1))}"))
+    report.samples, report.missing_samples = n, n - int(index.size)
+    t = placed.t0_s + (np.arange(n) + shift) * placed.spacing_s
+    if report.max_jitter_ms < 1e-6:  # clean stamps: keep them exactly (the grid's arithmetic differs by 1e-14 s)
+        used = placed.rows[placed.index >= shift]
+        t = np.interp(np.arange(n), index, df["t_s"].to_numpy(dtype=np.float64)[used])
+    present = np.zeros(n, bool)
+    present[index] = True
+    runs = missing_runs(present)
+    report.gaps = len(runs)
+    report.longest_gap_s = max((b - a for a, b in runs), default=0) * placed.spacing_s
+    report.gap_intervals_s = [(round(float(t[a]), 4), round(float(t[b - 1] + placed.spacing_s), 4)) for a, b in runs[:50]]
+    on_acc = index % k == 0
+    rows_used = placed.rows[placed.index >= shift]
     s_count = len(sensors)
     m_count = -(-n // k)
-    gyr = np.empty((s_count, n, 3))
+    gyr = np.full((s_count, n, 3), np.nan)
     acc = np.full((s_count, m_count, 3), np.nan)
     mag = np.full((s_count, m_count, 3), np.nan)
-    acc_rows = np.zeros(n, bool)
-    acc_rows[::k] = True
+    acc_index = index[on_acc] // k
     (fg, cg), (fa, ca), (fm, cm) = conv["gyr"], conv["acc"], conv["mag"]
-    table = df.to_numpy(dtype=np.float64, na_value=np.nan)  # one conversion, then column slices
-    colidx = {c: i for i, c in enumerate(df.columns)}
+    calibration = kind in ("sensor_calibration", "magnetometer_calibration", "anatomical_calibration")
     for si, s in enumerate(sensors):
-        for q, out, fac, counts, rows in (("g", gyr, fg, cg, slice(None)), ("a", acc, fa, ca, acc_rows),
-                                         ("m", mag, fm, cm, acc_rows)):
+        for q, fac, counts in (("g", fg, cg), ("a", fa, ca), ("m", fm, cm)):
             if q == "m" and s not in mags:
                 continue
-            raw = table[:, [colidx[f"{s}_{q}{a}"] for a in "xyz"]]
             name = {"g": "gyr", "a": "acc", "m": "mag"}[q]
-            bad = np.any(~np.isfinite(raw[rows]), axis=1)
-            if np.any(bad):
-                row_idx = np.flatnonzero(rows)[bad] if q != "g" else np.flatnonzero(bad)
-                issues.append(SessionIssue(gfile, f"{s}_{q}*", f"NaN run(s) in {name} at rows {_fmt_index_runs(row_idx)}"))
+            raw = table[:, [colidx[f"{s}_{q}{a}"] for a in "xyz"]]
+            if q != "g":  # values between the acc/mag instants: a few are a logger's glitch, many a wrong rate
+                stray = np.any(np.isfinite(raw), axis=1) & ~on_acc
+                n_stray = int(np.count_nonzero(stray))
+                if n_stray > max(1.0, 0.01 * np.count_nonzero(on_acc)):
+                    issues.append(SessionIssue(gfile, f"{s}_{q}*", f"{name} values on rows between the {ar} Hz "
+                                                                    f"samples (row {int(rows_used[np.flatnonzero(stray)[0]])}): "
+                                                                    f"wrong rate?"))
+                    continue
+                report.stray_acc_rows += n_stray
+            vals = raw if q == "g" else raw[on_acc]
+            fin = vals[np.all(np.isfinite(vals), axis=1)]
+            if counts and (np.any(fin != np.round(fin)) or np.any(np.abs(fin) > 32768)):
+                issues.append(SessionIssue(gfile, f"{s}_{q}*", f"unit mismatch: {name} declared as int16 counts "
+                                                                f"but holds non-integer or out-of-range values"))
                 continue
-            if q != "g":
-                stray = np.any(np.isfinite(raw[~rows]), axis=1)
-                if np.any(stray):
-                    issues.append(SessionIssue(gfile, f"{s}_{q}*",
-                                               f"{name} values on rows between the {ar} Hz samples (row {np.flatnonzero(~rows)[stray][0]}): wrong rate?"))
+            if q == "g":
+                grid = np.full((n, 3), np.nan)
+                grid[index] = vals * fac
+                ok = np.all(np.isfinite(grid), axis=1)
+                if ok.sum() < 2:
+                    issues.append(SessionIssue(gfile, f"{s}_g*", "the gyroscope has fewer than two samples"))
                     continue
-            vals = raw[rows]
-            if counts:
-                if np.any(vals != np.round(vals)) or np.any(np.abs(vals) > 32768):
-                    issues.append(SessionIssue(gfile, f"{s}_{q}*", f"unit mismatch: {name} declared as int16 counts "
-                                                                    f"but holds non-integer or out-of-range values"))
+                if not ok.all():  # bridged linearly: the filters integrate every instant
+                    x = np.arange(n)
+                    for a in range(3):
+                        grid[~ok, a] = np.interp(x[~ok], x[ok], grid[ok, a])
+                report.gyr_bridged[s] = int(np.count_nonzero(~ok))
+                longest = max((b - a for a, b in missing_runs(ok)), default=0) * placed.spacing_s
+                if calibration and (report.gyr_bridged[s] > 0.1 * n or longest > 0.5):
+                    issues.append(SessionIssue(gfile, f"{s}_g*", f"too little data for a calibration recording: "
+                                                                  f"{100 * report.gyr_bridged[s] / n:.1f} % of the "
+                                                                  f"gyroscope samples missing, the longest gap "
+                                                                  f"{longest:.2f} s (at most 10 % and 0.5 s)"))
                     continue
-            out[si] = vals * fac
-        if not np.all(np.isfinite(acc[si])):
+                gyr[si] = grid
+            else:
+                out = acc if q == "a" else mag
+                out[si, acc_index] = vals * fac
+                partial = ~np.all(np.isfinite(out[si]), axis=1)
+                out[si, partial] = np.nan  # a vector with an axis missing is missing
+                missing = int(np.count_nonzero(partial))
+                (report.acc_missing if q == "a" else report.mag_missing)[s] = missing
+                if missing == m_count:
+                    issues.append(SessionIssue(gfile, f"{s}_{q}*", f"no {name} sample at all"))
+                    continue
+        if not np.any(np.isfinite(acc[si])):
             continue
-        norm = float(np.median(np.linalg.norm(acc[si], axis=1)))
+        norm = float(np.nanmedian(np.linalg.norm(acc[si], axis=1)))
         if not 0.6 * G <= norm <= 1.4 * G:
             issues.append(SessionIssue(gfile, f"{s}_a*", f"unit mismatch: median accelerometer norm is {norm:.3g} m/s² "
                                                           f"after conversion, expected ≈ {G} (check glove.units.acc)"))
-        if np.max(np.abs(gyr[si])) > 40.0:
+        if np.all(np.isfinite(gyr[si])) and np.max(np.abs(gyr[si])) > 40.0:
             issues.append(SessionIssue(gfile, f"{s}_g*", f"unit mismatch: gyroscope reaches {np.max(np.abs(gyr[si])):.3g} "
                                                           f"rad/s after conversion — deg/s declared as rad/s? (check glove.units.gyr)"))
     if len(issues) > n_before:
         return None
     has = np.array([s in mags for s in sensors])
     return GloveData(sensors=tuple(sensors), t_s=t, gyr_rad_s=gyr, acc_m_s2=acc, mag_uT=mag, has_mag=has,
-                     gyr_rate_hz=float(gr), acc_rate_hz=float(ar))
+                     gyr_rate_hz=float(gr), acc_rate_hz=float(ar), stream=report)
 
 
 def _not_numeric(col) -> str:
@@ -624,6 +666,7 @@ def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[
     t0 = float(glove.t_s[0]) if glove is not None else -math.inf
     # an event may end at the instant after the last sample
     t1 = float(glove.t_s[-1]) + 1.0 / glove.gyr_rate_hz if glove is not None else math.inf
+    slack = 0.5 / glove.gyr_rate_hz if glove is not None else 0.0  # the grid is fitted to jittered stamps
     for i, e in enumerate(events):
         w = f"{where}[{i}]"
         if len(issues) - n_before >= 20:
@@ -637,7 +680,7 @@ def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (a, b)) or not a < b:
             issues.append(SessionIssue("session.json", w, "start_s and end_s must be numbers with start_s < end_s"))
             continue
-        if a < t0 - 1e-6 or b > t1 + 1e-6:
+        if a < t0 - slack or b > t1 + slack:
             issues.append(SessionIssue("session.json", w, f"[{a}, {b}] s lies outside the recording ({t0:.3f}–{t1:.3f} s)"))
             continue
         label = e.get("label")

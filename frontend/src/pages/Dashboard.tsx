@@ -231,10 +231,14 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       data.unshift({ type: "scatter", mode: "lines", name: "VICON", x, y: Array.from(opt, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#000", dash: "dash", width: 1 } });
       data.push({ type: "scatter", mode: "lines", name: "error", x, y: Array.from(err, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#888", width: 1 }, yaxis: "y2" });
     }
+    // the glove's gaps (dropped packets, bridged): shaded on the time axis
+    const gaps = session?.recordings.find((r) => r.id === recording)?.gaps ?? [];
+    const shapes = gaps.map(([x0, x1]) => ({ type: "rect", xref: "x", yref: "paper", x0, x1, y0: 0, y1: 1, fillcolor: "#f4b400", opacity: 0.25, line: { width: 0 } }));
     return {
       fig: {
         data,
         layout: {
+          shapes,
           title: { text: `${LABELS[a]} — ${dof}`, font: { size: 13 } },
           xaxis: { title: { text: "time (s)" } },
           yaxis: { title: { text: "angle (°)" } },
@@ -286,6 +290,10 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       </header>
       {working && <Progress label={`processing: ${working.step}`} fraction={working.progress} testId="rerun-progress" />}
       {error && <p className="error" role="alert">{error}</p>}
+      {(() => {
+        const r = session.recordings.find((x) => x.id === recording);
+        return r?.imperfect ? <p className="warning" data-testid="stream-warning">Glove stream: {r.imperfect} (gaps shaded in the plots)</p> : null;
+      })()}
       {!run && <p>This session has no finished run yet. <button type="button" onClick={rerun}>Process it</button></p>}
       {run && result && gains && (
         <>

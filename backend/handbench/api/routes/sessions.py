@@ -27,7 +27,15 @@ def summary_of(session) -> dict:
     return {"hand_length_m": session.hand_length_m, "sensors": list(g.sensors),
             "magnetometers": [s for s, m in zip(g.sensors, g.has_mag) if m],
             "recordings": [{"id": r.id, "kind": r.kind, "duration_s": round(r.glove.duration_s, 3),
-                            "events": len(r.events), "has_vicon": r.vicon is not None} for r in session.recordings]}
+                            "events": len(r.events), "has_vicon": r.vicon is not None, **_stream(r.glove)}
+                           for r in session.recordings]}
+
+
+def _stream(glove) -> dict:
+    s = glove.stream
+    if s is None:
+        return {}
+    return {"missing_samples": s.missing_samples, "gaps": [list(g) for g in s.gap_intervals_s], "imperfect": s.summary()}
 
 
 def import_session(store, src_zip_or_dir, *, name: str | None = None) -> str:
