@@ -131,3 +131,26 @@ def test_report_embeds_a_self_contained_3d_replay(study, tmp_path):
         browser.close()
     with pytest.raises(ValueError, match="example traces"):
         study_replay({**st, "example_traces": {}})
+
+
+def test_labels_say_what_the_numbers_are(study):
+    """#16.7: the report names its reference and says the data are simulated; the post-hoc column
+    shows the raw p that its star compares with α = 0.05 / 3; CPU time is per recording."""
+    from handbench.report.export import reference_note
+    from handbench.report.html import render_html
+
+    _, st = study
+    page = render_html(st)
+    assert "against the optical reference (VICON markers" in page
+    assert ("All of the data are simulated (handbench 0.1.0 simulate, short protocol, seed 21): the optical "
+            "reference is simulated too") in page
+    assert "CPU time per repeatability recording (s)" in page
+    for row in table_ii_rows(st):
+        field = row["field"]
+        for d in st["statistics"][field]["posthoc"]:
+            shown = f"p = {d['p']:.4f}{'*' if d['p'] < 0.05 / 3 else ''},"
+            assert shown in row["posthoc"], (field, shown, row["posthoc"])
+    # a recorded (not simulated) session's report says only what the reference is
+    assert reference_note([{"simulated": False}]) == ("Every error is against the optical reference (VICON markers "
+                                                      "through handbench's marker model), not against the true "
+                                                      "joint angles.")

@@ -240,7 +240,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
               "repeat_clenched_range_deg": "repeatability clenched, range (°)",
               "repeat_clenched_sd_deg": "repeatability clenched, SD (°)", "static_dof_error_deg": "static DoF error (°)",
               "static_pose_error_deg": "static pose error (°)", "pointing_rmse_deg": "pointing RMSE, index MCP (°)",
-              "cpu_time_s": "CPU time per repeatability trial (s)"}
+              "cpu_time_s": "CPU time per repeatability recording (s)"}
     print(f"session {result['session']} — joint angles: {result['method']}")
     print(f"{'':<40}" + "".join(f"{a:>12}" for a in filters))
     for k in TABLE_II_FIELDS:

@@ -610,7 +610,11 @@ class Evaluator:
         result["sync"] = {rid: {"offset_s": x.offset_s, "drift": x.drift, "correlation": _finite_or_none(x.correlation),
                                 "sharpness": _finite_or_none(x.sharpness), "confidence": x.confidence,
                                 "source": x.source, "note": x.note} for rid, x in self._offset.items()}
-        result["provenance"] = {"software": f"handbench {__version__}", "input_sha256": h.hexdigest(),
+        made = self.session.manifest.get("provenance")
+        made = made if isinstance(made, dict) and str(made.get("generator", "")).endswith("simulate") else None
+        data = {"simulated": True, **{k: made[k] for k in ("generator", "seed", "protocol") if k in made}} if made \
+            else {"simulated": False}
+        result["provenance"] = {"software": f"handbench {__version__}", "input_sha256": h.hexdigest(), "data": data,
                                 "calibration_sha256": self.calibration.provenance["input_sha256"],
                                 "joint_angles": self.method, "sync_reference": f"{_SYNC_FILTER} (paper gains)"}
         return result
@@ -717,7 +721,7 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
         "tables": {f: t.tolist() for f, t in tables.items()},
         "statistics": study_statistics(tables, list(filters)),
         "per_subject": per_subject, "example_traces": example_trace, "excluded": excluded,
-        "provenance": {"software": f"handbench {__version__}",
+        "provenance": {"software": f"handbench {__version__}", "data": [r["provenance"].get("data") for r in per_subject],
                        "sessions": [str(s) for i, s in enumerate(sessions) if i not in {e["index"] for e in excluded}],
                        "inputs_sha256": [r["provenance"]["input_sha256"] for r in per_subject],
                        "params": {a: per_subject[0]["algorithms"][a]["params"] for a in filters}},

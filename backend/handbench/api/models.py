@@ -137,6 +137,7 @@ class Provenance(BaseModel):
     calibration_sha256: str
     joint_angles: str
     sync_reference: str
+    data: dict = Field(default_factory=dict, description="{simulated, generator?, seed?, protocol?}: where the data come from")
 
 
 class RunResult(BaseModel):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LABELS", "table_ii_rows", "test_text", "write_csv", "write_json"]
+__all__ = ["LABELS", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
 
 LABELS = {
     "repeat_flat_range_deg": "Repeatability, flat hand: range (°)",
@@ -19,9 +19,25 @@ LABELS = {
     "static_dof_error_deg": "Static hand DoF error (°)",
     "static_pose_error_deg": "Static hand pose error (°)",
     "pointing_rmse_deg": "Circular pointing RMSE (°)",
-    "cpu_time_s": "CPU time per repeatability trial (s)",
+    "cpu_time_s": "CPU time per repeatability recording (s)",
 }
 ALGO_LABELS = {"ekf": "EKF", "gncf": "GN+CF", "madgwick": "Madgwick", "vqf": "VQF (beyond the paper)"}
+
+
+def reference_note(sources) -> str:
+    """What the errors are measured against, and — when the data are simulated — that they are,
+    with the simulator's settings.  ``sources``: each evaluated session's ``provenance["data"]``."""
+    text = ("Every error is against the optical reference (VICON markers through handbench's marker model), "
+            "not against the true joint angles.")
+    sims = [d for d in sources if isinstance(d, dict) and d.get("simulated")]
+    if sims:
+        how = "; ".join(sorted({f"{d.get('generator', 'handbench simulate')}, {d.get('protocol', '?')} protocol"
+                                for d in sims}))
+        seeds = sorted({d.get("seed") for d in sims if d.get("seed") is not None})
+        text += (f" {'All' if len(sims) == len(list(sources)) else len(sims)} of the data are simulated ({how}"
+                 f"{', seed ' + ', '.join(map(str, seeds)) if seeds else ''}): the optical reference is simulated "
+                 f"too, with its own noise, so these are not errors against the simulator's truth.")
+    return text
 
 
 def _p(p: float) -> str:
@@ -49,7 +65,9 @@ def posthoc_text(st: dict) -> str:
         a, b = ALGO_LABELS.get(d["a"], d["a"]), ALGO_LABELS.get(d["b"], d["b"])
         mark = "*" if d["significant"] else ""
         stat = f"t = {d['t']:.2f}" if "t" in d else f"W = {d['W']:.0f}"
-        parts.append(f"{a}–{b}: {stat}, p_bonf = {d['p_bonferroni']:.4f}{mark}, BF₁₀ = {d['bf10']:.3g}")
+        # the raw p, against the Bonferroni α = 0.05 / 3 that the star compares it with (the adjusted
+        # p, 3 × p, is in statistics.csv): one scale in one column
+        parts.append(f"{a}–{b}: {stat}, p = {d['p']:.4f}{mark}, BF₁₀ = {d['bf10']:.3g}")
     return "; ".join(parts)
 
 

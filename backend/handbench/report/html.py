@@ -8,7 +8,7 @@ import json
 import os
 from pathlib import Path
 
-from handbench.report.export import ALGO_LABELS, table_ii_rows
+from handbench.report.export import ALGO_LABELS, reference_note, table_ii_rows
 from handbench.viz.report import report_figures
 
 __all__ = ["write_html", "render_html"]
@@ -56,8 +56,10 @@ def render_html(study: dict, replay: str | None = None) -> str:
 <h1>Comparison of hand pose reconstruction algorithms: {html.escape(', '.join(ALGO_LABELS.get(a, a) for a in algos))}</h1>
 <p>{len(study['subjects'])} subjects ({html.escape(', '.join(study['subjects']))}); joint angles:
 {html.escape(study['method'])}.  Mean ± SD across subjects; tests as Kieliba et al. §II.E.3 (RM-ANOVA with
-Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonferroni post-hoc at α = 0.017
-(* below it), Bayesian RM-ANOVA and JZS paired Bayes factors with Cauchy width 0.707).</p>
+Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonferroni post-hoc: each pair's
+raw p against α = 0.05 / 3 = 0.017, * below it, Bayesian RM-ANOVA and JZS paired Bayes factors with
+Cauchy width 0.707).</p>
+<p id="reference">{html.escape(reference_note(study['provenance'].get('data', [])))}</p>
 <h2>Table II</h2>
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
 <h2>Figures</h2>{divs}

@@ -17,7 +17,7 @@ def write_pdf(study: dict, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
-    from handbench.report.export import ALGO_LABELS, table_ii_rows
+    from handbench.report.export import ALGO_LABELS, reference_note, table_ii_rows
     from handbench.viz.report import report_figures
 
     path = Path(path)
@@ -27,6 +27,8 @@ def write_pdf(study: dict, path: str | Path) -> Path:
     with PdfPages(tmp) as pdf:
         fig = plt.figure(figsize=(11.7, 8.3))
         fig.suptitle(f"Table II — {len(study['subjects'])} subjects ({study['method']} joint angles)", fontsize=13)
+        fig.text(0.02, 0.015, "\n".join(textwrap.wrap(reference_note(study["provenance"].get("data", [])), 190)),
+                 fontsize=7)
         cells = [[r["label"]] + r["cells"] + ["\n".join(textwrap.wrap(r["test"], 60))] for r in rows]
         ax = fig.add_axes([0.02, 0.05, 0.96, 0.85])
         ax.axis("off")

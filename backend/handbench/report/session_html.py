@@ -7,7 +7,7 @@ from __future__ import annotations
 import html
 
 from handbench.pipeline import TABLE_II_FIELDS
-from handbench.report.export import ALGO_LABELS, LABELS
+from handbench.report.export import ALGO_LABELS, LABELS, reference_note
 from handbench.report.html import _CSS, figure_html, params_html
 from handbench.viz.session import session_figures
 
@@ -49,6 +49,7 @@ def render_session_html(result: dict) -> str:
 <h1>Session {html.escape(result['session'])}: {html.escape(', '.join(ALGO_LABELS.get(a, a) for a in algos))} compared</h1>
 <p>Joint angles: {html.escape(result['method'])}.  One subject: each value is this session's (the
 study report adds the statistics across subjects).</p>
+<p id="reference">{html.escape(reference_note([result['provenance'].get('data')]))}</p>
 <h2>Table II (this session)</h2>
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}</tr></thead><tbody>{body}</tbody></table>
 <h2>Figures</h2>{divs}

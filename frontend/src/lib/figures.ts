@@ -80,7 +80,7 @@ export const TABLE_II: { field: string; label: string; digits: number }[] = [
   { field: "static_dof_error_deg", label: "Static hand DoF error (°)", digits: 2 },
   { field: "static_pose_error_deg", label: "Static hand pose error (°)", digits: 2 },
   { field: "pointing_rmse_deg", label: "Circular pointing RMSE (°)", digits: 2 },
-  { field: "cpu_time_s", label: "CPU time per repeatability trial (s)", digits: 3 },
+  { field: "cpu_time_s", label: "CPU time per repeatability recording (s)", digits: 3 },
 ];
 
 export function fmt(v: number | null | undefined, digits = 2): string {
