@@ -185,3 +185,41 @@ def test_a_full_disk_during_an_upload_is_a_clear_error_and_leaves_nothing_half_w
             if os.path.ismount(data):
                 subprocess.run(["umount", "-l", str(data)], check=False)
     assert not os.path.ismount(data)
+
+
+def test_tuning_a_session_while_it_is_deleted_answers_404_not_500(tmp_path):
+    """Tune calls in flight on a session being deleted (and its viewer open): each answers 200 (it
+    finished first), 404 or 409 — never a server error — and the session is gone, folder and row."""
+    import threading
+
+    srv = Server(tmp_path / "data").start()
+    try:
+        with httpx.Client(base_url=srv.url(""), timeout=120) as c:
+            r = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
+            sid = r.json()["id"]
+            body = {"filter": "madgwick", "params": {"beta": 0.05}, "recording": "circular_pointing"}
+            assert c.post(f"/api/sessions/{sid}/tune", json=body).status_code == 200  # warm: calibrated, compiled
+            assert c.post(f"/api/sessions/{sid}/viewer", json={"recording": "circular_pointing"}).status_code == 200
+        statuses: list[int] = []
+
+        def tuner(k: int):
+            with httpx.Client(base_url=srv.url(""), timeout=120) as c:
+                for i in range(30):
+                    b = dict(body, params={"beta": 0.01 + 0.001 * (30 * k + i)})
+                    statuses.append(c.post(f"/api/sessions/{sid}/tune", json=b).status_code)
+
+        threads = [threading.Thread(target=tuner, args=(k,)) for k in range(4)]
+        for t in threads:
+            t.start()
+        time.sleep(0.5)
+        with httpx.Client(base_url=srv.url(""), timeout=120) as c:
+            assert c.delete(f"/api/sessions/{sid}").status_code == 204
+            for t in threads:
+                t.join(timeout=120)
+            assert set(statuses) <= {200, 404, 409}, sorted(set(statuses))
+            assert 404 in statuses  # some calls came after the delete
+            assert c.get(f"/api/sessions/{sid}").status_code == 404
+            assert not (tmp_path / "data" / "sessions" / sid).exists()
+            assert c.get("/api/health").status_code == 200
+    finally:
+        srv.stop()
