@@ -32,7 +32,7 @@ services:
       HANDBENCH_PORT: "8000"
       HANDBENCH_DATA_DIR: /data
       HANDBENCH_FRONTEND_DIR: /dashboard
-      HANDBENCH_ACCESS_TOKEN: ${HANDBENCH_ACCESS_TOKEN:?set HANDBENCH_ACCESS_TOKEN to a secret of at least 16 characters, e.g. $(openssl rand -hex 24)}
+      HANDBENCH_ACCESS_TOKEN: ${HANDBENCH_ACCESS_TOKEN:?set HANDBENCH_ACCESS_TOKEN to a secret of at least 16 characters (openssl rand -hex 24 makes one)}
       HANDBENCH_ALLOWED_HOSTS: ${HANDBENCH_ALLOWED_HOSTS:-}
       HANDBENCH_CORS_ORIGIN: ${HANDBENCH_CORS_ORIGIN:-}
       HANDBENCH_MAX_UPLOAD_MB: ${HANDBENCH_MAX_UPLOAD_MB:-500}

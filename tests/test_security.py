@@ -329,3 +329,5 @@ def test_compose_requires_a_token():
 
     env = yaml.safe_load((ROOT / "docker-compose.yml").read_text())["services"]["backend"]["environment"]
     assert env["HANDBENCH_ACCESS_TOKEN"].startswith("${HANDBENCH_ACCESS_TOKEN:?")
+    # compose interpolates every "$" of a value: "$(" would be an invalid template, "$$" a literal
+    assert "$(" not in env["HANDBENCH_ACCESS_TOKEN"] and env["HANDBENCH_ACCESS_TOKEN"].count("$") == 1
