@@ -400,3 +400,21 @@ def test_a_flipped_c3d_that_check_accepts_is_one_processing_can_use(tmp_path):
             outcomes[off] = f"409: {e}"
         shutil.rmtree(case)
     assert len(outcomes) == len(offsets), outcomes
+
+
+def test_a_one_sensor_session_is_refused_for_processing_with_the_reason(guarded, small):
+    """The format allows a glove of one sensor; processing needs a joint with both of its sensors."""
+    m = manifest_of(small)
+    m["glove"].update(sensors=["H_IM"], magnetometers=["H_IM"])
+    df = pd.read_csv(small / "glove/rest.csv")
+    df = df[[c for c in df.columns if c == "t_s" or c.startswith("H_IM_")]]
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("S/session.json", json.dumps(m))
+        z.writestr("S/glove/rest.csv", df.to_csv(index=False))
+        z.write(small / "vicon/rest.c3d", "S/vicon/rest.c3d")
+    r = upload(guarded, buf.getvalue())
+    assert r.status_code == 201, r.text
+    t = guarded.post(f"/api/sessions/{r.json()['id']}/tune", json={"filter": "madgwick", "recording": "rest"})
+    assert "no joint has both of its sensors, so no joint angle can be measured" in assert_clean_4xx(t, 409)["message"]
+    remove_uploaded(guarded, r)
