@@ -67,3 +67,31 @@ def test_the_service_shows_the_gaps(sessions, tmp_path):
         assert all(0 <= a < b for a, b in rec["gaps"])
         other = next(x for x in r.json()["recordings"] if x["id"] == "static_grasps")
         assert other["missing_samples"] == 0 and other["imperfect"] == "" and other["gaps"] == []
+
+
+def test_a_sensor_silent_for_a_second_leaves_its_dofs_unmeasured_there(sessions, tmp_path):
+    """I_PRX silent for 1 s of the pointing: its gyro is bridged for the filters, but the DoFs it
+    measures (index MCP flexion and abduction, PIP) are NaN in that second — the orientation there
+    is the gyro's guess — and every other DoF is as it was."""
+    clean, _, n, _ = sessions
+    silent = tmp_path / "silent"
+    shutil.copytree(clean, silent)
+    path = silent / "glove/circular_pointing.parquet"
+    df = pd.read_parquet(path)
+    cols = [c for c in df.columns if c.startswith("I_PRX_")]
+    df[cols] = df[cols].astype("float64")
+    df.loc[1000:1199, cols] = np.nan  # 200 samples at 200 Hz
+    df.to_parquet(path)
+    a, b = Evaluator(clean), Evaluator(silent)
+    from handbench.filters import make_params
+
+    p = make_params("madgwick")
+    qa, qb = a.imu_angles("madgwick", p, "circular_pointing"), b.imu_angles("madgwick", p, "circular_pointing")
+    names = b.model.joint_names
+    blind = [names.index(d) for d in ("I_MCP_flex", "I_MCP_abd", "I_PIP")]
+    assert np.isnan(qb[1000:1200, blind]).all() and np.isfinite(qb[:1000, blind]).all()
+    assert np.isfinite(qb[1200:, blind]).all()
+    others = [j for j in range(len(names)) if j not in blind]
+    np.testing.assert_array_equal(qb[:, others], qa[:, others])
+    m = b.tune("madgwick", {}, "circular_pointing")["metrics"]
+    assert np.isfinite(m["pointing_rmse_deg"])

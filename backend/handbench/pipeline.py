@@ -64,7 +64,7 @@ def session_calibration(session, *, refit: bool = False, progress=None):
     """The session's calibration: read from ``calibration.json`` when it was fitted from these very
     calibration recordings (same input hash), otherwise fitted and stored (folders only)."""
     from handbench.calibration import calibrate_session, load_calibration, save_calibration
-    from handbench.calibration.session import FILE, hash_recordings
+    from handbench.calibration.session import FILE, METHOD, hash_recordings
 
     root = Path(session.root)
     if not refit and (root / FILE).is_file():
@@ -74,7 +74,8 @@ def session_calibration(session, *, refit: bool = False, progress=None):
             cal = None  # unreadable or from another version: fit again
         if cal is not None:
             recs = [session.recording(r) for r in cal.provenance.get("recordings", []) if _has(session, r)]
-            if len(recs) == 3 and hash_recordings(recs) == cal.provenance.get("input_sha256"):
+            if len(recs) == 3 and hash_recordings(recs) == cal.provenance.get("input_sha256") \
+                    and cal.provenance.get("method") == METHOD:
                 return cal
     cal = calibrate_session(session, progress=progress)
     if root.is_dir():
@@ -113,6 +114,7 @@ TABLE_II_FIELDS = ("repeat_flat_range_deg", "repeat_flat_sd_deg", "repeat_clench
                    "pointing_rmse_deg", "cpu_time_s")
 _CUTOFF_HZ = {"static_grasps": 1.5, "circular_pointing": 3.0}  # paper §II.B.2
 _SYNC_FILTER = "madgwick"  # the synchronisation uses one fixed reference: Madgwick at the paper's gains
+_MAX_BRIDGE_S = 0.1  # a longer gyro gap leaves its DoFs unmeasured (NaN) there
 _DRIFT_MIN_S = 180.0  # shortest VICON recording on which the clock drift is measured
 _TUNE_KEEP = 8  # tuned (filter, gains, recording) results kept in memory
 
@@ -171,6 +173,7 @@ class Evaluator:
         self._baseline = None
         self._grids: dict = {}
         self._pairs: dict = {}  # recording → its JointPairs
+        self._blind_cache: dict = {}  # recording → where its DoFs are not measured (sensor gaps)
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
         self._tuned_lock = threading.Lock()
@@ -302,6 +305,8 @@ class Evaluator:
         """Joint angles ``(N, DoFs)`` (rad) of one filter run.  A filter with a streamed form
         (:mod:`handbench.kinematics.streamed`) whose orientations are not at hand gives them without
         its orientations; ``pooled`` and ``cancelled``: see :meth:`_run`."""
+        import numpy as np
+
         from handbench.kinematics.joints import imu_joint_angles
         from handbench.kinematics.streamed import STREAMED
 
@@ -318,8 +323,40 @@ class Evaluator:
             else:
                 q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
                 found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest)
+            blind = self._blind(rec_id)
+            if blind is not None:  # a DoF whose sensor was silent for a while is not measured there
+                found = np.where(blind, np.nan, found)
             self._angles[key] = found
         return found
+
+    def _blind(self, rec_id: str):
+        """``(N, DoFs)`` True where a DoF's proximal or distal sensor is in a gyro gap longer than
+        ``_MAX_BRIDGE_S`` (bridged linearly for the filters, whose orientation there is the gyro's
+        guess), or None when the recording has none."""
+        if rec_id not in self._blind_cache:
+            import numpy as np
+
+            from handbench.io.stream import missing_runs
+            from handbench.kinematics.joints import JOINT_CHAIN
+
+            g = self.session.recording(rec_id).glove
+            out = None
+            if g.gyr_bridged is not None:
+                longest = int(round(_MAX_BRIDGE_S * g.gyr_rate_hz))
+                long_gap = np.zeros_like(g.gyr_bridged)
+                for si in range(long_gap.shape[0]):
+                    for a, b in missing_runs(~g.gyr_bridged[si]):
+                        if b - a > longest:
+                            long_gap[si, a:b] = True
+                if long_gap.any():
+                    idx = {s: i for i, s in enumerate(g.sensors)}
+                    out = np.zeros((long_gap.shape[1], len(self.model.joint_names)), bool)
+                    for j, name in enumerate(self.model.joint_names):
+                        for sensor in JOINT_CHAIN[name]:
+                            if sensor in idx:
+                                out[:, j] |= long_gap[idx[sensor]]
+            self._blind_cache[rec_id] = out
+        return self._blind_cache[rec_id]
 
     def optical(self, rec_id: str):
         """``(t_vicon_s, angles (F, 16) raw, visible (F, 16) bool)`` with the paper's preprocessing."""

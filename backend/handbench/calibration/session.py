@@ -24,6 +24,9 @@ from handbench.io.session import GloveData, Session
 __all__ = ["SessionCalibration", "calibrate_session", "save_calibration", "load_calibration"]
 
 FILE = "calibration.json"
+#: the fitting code's version: a stored calibration from another is fitted again (2: each sensor,
+#: and each run of finite samples, smoothed on its own)
+METHOD = 2
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,7 @@ def calibrate_session(session: Session, smoothing: SmoothingParams = SmoothingPa
     if progress:
         progress("anatomical calibration")
     warnings += list(anat.warnings)
-    prov = {"software": f"handbench {__version__}", "smoothing": dataclasses.asdict(smoothing),
+    prov = {"software": f"handbench {__version__}", "method": METHOD, "smoothing": dataclasses.asdict(smoothing),
             "recordings": [sc.id, mc.id, ac.id], "input_sha256": hash_recordings([sc, mc, ac]),
             "subject": session.subject_id}
     return SessionCalibration(sensors=tuple(sensors), smoothing=smoothing, inertial=inertial,

@@ -34,18 +34,23 @@ class SmoothingParams:
 
 
 def smooth(x: np.ndarray, window: int, order: int) -> np.ndarray:
-    """Savitzky–Golay along time (axis ``-2`` of ``(..., N, 3)``); NaN rows are left as they are
-    and shorter-than-window recordings are returned unchanged."""
+    """Savitzky–Golay along time (axis ``-2`` of ``(..., N, 3)``), each sensor on its own and each
+    of its runs of finite samples on its own: a sample missing (NaN, a dropped packet) leaves the
+    rest of the recording smoothed, runs shorter than the window are returned unchanged, and one
+    sensor's data never change another's result — not even in its last bits (a batched filter over
+    all sensors rounds differently from one over each)."""
     x = np.asarray(x, dtype=np.float64)
     if window == 0 or x.shape[-2] < window:
         return x.copy()
-    if np.all(np.isfinite(x)):
-        return savgol_filter(x, window, order, axis=-2, mode="interp")
-    out = x.copy()
-    ok = np.all(np.isfinite(x), axis=-1)
-    flat = out.reshape(-1, x.shape[-2], 3)
-    okf = ok.reshape(-1, x.shape[-2])
-    for i in range(flat.shape[0]):  # per sensor (all-NaN sensors have no magnetometer)
-        if okf[i].all():
+    out = np.array(x, dtype=np.float64, copy=True, order="C")
+    flat = out.reshape(-1, x.shape[-2], x.shape[-1])
+    ok = np.all(np.isfinite(flat), axis=-1)
+    for i in range(flat.shape[0]):
+        if ok[i].all():
             flat[i] = savgol_filter(flat[i], window, order, axis=0, mode="interp")
+            continue
+        d = np.diff(np.r_[0, ok[i].astype(np.int8), 0])
+        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+            if b - a >= window:
+                flat[i, a:b] = savgol_filter(flat[i, a:b], window, order, axis=0, mode="interp")
     return out

@@ -87,6 +87,8 @@ class GloveData:
     acc_rate_hz: float
     #: what placing the rows on the time grid found and did (None for data made in memory)
     stream: StreamReport | None = field(default=None, compare=False, repr=False)
+    #: (S, N) True where a gyro sample was missing and bridged (None: every sample was there)
+    gyr_bridged: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def duration_s(self) -> float:
@@ -547,6 +549,7 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
     s_count = len(sensors)
     m_count = -(-n // k)
     gyr = np.full((s_count, n, 3), np.nan)
+    bridged = np.zeros((s_count, n), bool)
     acc = np.full((s_count, m_count, 3), np.nan)
     mag = np.full((s_count, m_count, 3), np.nan)
     acc_index = index[on_acc] // k
@@ -585,6 +588,7 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
                     for a in range(3):
                         grid[~ok, a] = np.interp(x[~ok], x[ok], grid[ok, a])
                 report.gyr_bridged[s] = int(np.count_nonzero(~ok))
+                bridged[si] = ~ok
                 longest = max((b - a for a, b in missing_runs(ok)), default=0) * placed.spacing_s
                 if calibration and (report.gyr_bridged[s] > 0.1 * n or longest > 0.5):
                     issues.append(SessionIssue(gfile, f"{s}_g*", f"too little data for a calibration recording: "
@@ -616,7 +620,8 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         return None
     has = np.array([s in mags for s in sensors])
     return GloveData(sensors=tuple(sensors), t_s=t, gyr_rad_s=gyr, acc_m_s2=acc, mag_uT=mag, has_mag=has,
-                     gyr_rate_hz=float(gr), acc_rate_hz=float(ar), stream=report)
+                     gyr_rate_hz=float(gr), acc_rate_hz=float(ar), stream=report,
+                     gyr_bridged=bridged if bridged.any() else None)
 
 
 def _not_numeric(col) -> str:
