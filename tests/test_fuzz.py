@@ -84,31 +84,23 @@ def remove_uploaded(client, r):
 
 
 # ---- zip archives that lie ----------------------------------------------------------------------
-def _central(data: bytes, name: bytes) -> int:
-    """Offset of ``name``'s central-directory header."""
-    i = data.index(b"PK\x01\x02")
+def _header(data: bytes, name: bytes, *, central: bool) -> int:
+    """Offset of ``name``'s central-directory (``central``) or local header."""
+    sig, at = (b"PK\x01\x02", 28) if central else (b"PK\x03\x04", 26)  # where the name's length is
+    start = at + 18 if central else at + 4  # where the name begins
+    i = data.index(sig)
     while True:
-        n = struct.unpack("<H", data[i + 28:i + 30])[0]
-        if data[i + 46:i + 46 + n] == name:
+        n = struct.unpack("<H", data[i + at:i + at + 2])[0]
+        if data[i + start:i + start + n] == name:
             return i
-        i = data.index(b"PK\x01\x02", i + 4)
-
-
-def _local(data: bytes, name: bytes) -> int:
-    """Offset of ``name``'s local header."""
-    i = data.index(b"PK\x03\x04")
-    while True:
-        n = struct.unpack("<H", data[i + 26:i + 28])[0]
-        if data[i + 30:i + 30 + n] == name:
-            return i
-        i = data.index(b"PK\x03\x04", i + 4)
+        i = data.index(sig, i + 4)
 
 
 def patched(data: bytes, name: bytes, **fields) -> bytes:
     """The zip with ``name``'s header fields overwritten in the local and the central header:
     ``version`` (needed to extract), ``flags``, ``method``, ``size`` (uncompressed, declared)."""
     b = bytearray(data)
-    c, lo = _central(data, name), _local(data, name)
+    c, lo = _header(data, name, central=True), _header(data, name, central=False)
     for off, base in ((c, {"version": 6, "flags": 8, "method": 10, "size": 24}),
                       (lo, {"version": 4, "flags": 6, "method": 8, "size": 22})):
         for k, v in fields.items():
@@ -129,7 +121,7 @@ def test_zip_headers_that_lie(guarded, small):
         body = assert_clean_4xx(upload(guarded, data), 422)
         assert expect in body["message"], (what, body)
     # corrupt deflate stream, and a bad CRC
-    lo = _local(good, name)
+    lo = _header(good, name, central=False)
     start = lo + 30 + len(name)
     for off in (start + 5, start + 200):
         b = bytearray(good)

@@ -169,7 +169,7 @@ class Evaluator:
         self._orient: dict = {}
         self._angles: dict = {}
         self._optical: dict = {}
-        self._offset: dict = {}
+        self._sync: dict = {}  # recording → its Sync (the VICON clock)
         self._baseline = None
         self._grids: dict = {}
         self._pairs: dict = {}  # recording → its JointPairs
@@ -402,12 +402,12 @@ class Evaluator:
         from handbench.metrics.sync import Sync, synchronise
         from handbench.optical.angles import OPTICAL_DOFS
 
-        if rec_id not in self._offset:
+        if rec_id not in self._sync:
             given = self.session.recording(rec_id).vicon_sync
             if given is not None:
-                self._offset[rec_id] = Sync(offset_s=given["offset_s"], drift=given["drift"], correlation=float("nan"),
+                self._sync[rec_id] = Sync(offset_s=given["offset_s"], drift=given["drift"], correlation=float("nan"),
                                             sharpness=float("nan"), source="manifest")
-                return self._offset[rec_id]
+                return self._sync[rec_id]
             names = self.model.joint_names
             dofs = [d for d in OPTICAL_DOFS if not d.endswith("_abd")]
 
@@ -418,14 +418,14 @@ class Evaluator:
 
             longest = max((r for r in self.session.recordings if r.vicon is not None and r.vicon_sync is None),
                           key=lambda r: r.vicon.points_m.shape[0])
-            if longest.id not in self._offset:
+            if longest.id not in self._sync:
                 long_enough = longest.vicon.points_m.shape[0] / longest.vicon.rate_hz >= _DRIFT_MIN_S
-                self._offset[longest.id] = synchronise(*signals(longest.id), drift=None if long_enough else 0.0,
+                self._sync[longest.id] = synchronise(*signals(longest.id), drift=None if long_enough else 0.0,
                                                        what=f"recording {longest.id}")
             if rec_id != longest.id:
-                self._offset[rec_id] = synchronise(*signals(rec_id), drift=self._offset[longest.id].drift,
+                self._sync[rec_id] = synchronise(*signals(rec_id), drift=self._sync[longest.id].drift,
                                                    what=f"recording {rec_id}")
-        return self._offset[rec_id]
+        return self._sync[rec_id]
 
     def vicon_glove_times(self, rec_id: str):
         t_v, _, _ = self.optical(rec_id)
@@ -646,7 +646,7 @@ class Evaluator:
                 progress(name)
         result["sync"] = {rid: {"offset_s": x.offset_s, "drift": x.drift, "correlation": _finite_or_none(x.correlation),
                                 "sharpness": _finite_or_none(x.sharpness), "confidence": x.confidence,
-                                "source": x.source, "note": x.note} for rid, x in self._offset.items()}
+                                "source": x.source, "note": x.note} for rid, x in self._sync.items()}
         made = self.session.manifest.get("provenance")
         made = made if isinstance(made, dict) and str(made.get("generator", "")).endswith("simulate") else None
         data = {"simulated": True, **{k: made[k] for k in ("generator", "seed", "protocol") if k in made}} if made \

@@ -25,7 +25,7 @@ import zlib
 from pathlib import Path, PurePosixPath
 
 __all__ = ["MAX_DEPTH", "MAX_EXTRACT_BYTES", "MAX_MEMBERS", "MAX_PART_BYTES", "ArchiveError", "check_name",
-           "extract_session"]
+           "extract_session", "short_name"]
 
 MAX_MEMBERS = 2000
 MAX_DEPTH = 8
@@ -65,7 +65,8 @@ def check_name(name: str) -> str | None:
     return None
 
 
-def _short(name: str) -> str:
+def short_name(name: str) -> str:
+    """A file name from an upload, cut to 80 characters for a message (its end kept: the extension)."""
     return name if len(name) <= 80 else name[:60] + "…" + name[-10:]
 
 
@@ -78,7 +79,7 @@ def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
     for info in infos:
         why = check_name(info.filename)
         if why:
-            raise ArchiveError(_short(info.filename), f"unsafe entry: {why}")
+            raise ArchiveError(short_name(info.filename), f"unsafe entry: {why}")
         norm = "/".join(p for p in info.filename.split("/") if p not in ("", "."))
         parents = norm.split("/")[:-1]
         folders.update("/".join(parents[:i + 1]) for i in range(len(parents)))
@@ -86,19 +87,19 @@ def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
             folders.add(norm)
             continue
         if norm in files:
-            raise ArchiveError(_short(norm), "the archive holds this name twice")
+            raise ArchiveError(short_name(norm), "the archive holds this name twice")
         files[norm] = info
     clash = sorted(folders & set(files))
     if clash:
-        raise ArchiveError(_short(clash[0]), "both a file and a folder in the archive")
+        raise ArchiveError(short_name(clash[0]), "both a file and a folder in the archive")
     return files
 
 
 def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, budget: list[int]) -> Path:
     if info.flag_bits & 0x1:
-        raise ArchiveError(_short(name), "encrypted; send the archive without a password")
+        raise ArchiveError(short_name(name), "encrypted; send the archive without a password")
     if info.compress_type not in _METHODS:
-        raise ArchiveError(_short(name), f"compression method {info.compress_type} is not supported "
+        raise ArchiveError(short_name(name), f"compression method {info.compress_type} is not supported "
                                          f"(use stored or deflate)")
     target = dest.joinpath(*name.split("/"))
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -109,7 +110,7 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
                 written += len(chunk)
                 budget[0] -= len(chunk)
                 if written > info.file_size:
-                    raise ArchiveError(_short(name), f"holds more than the {info.file_size} bytes its header "
+                    raise ArchiveError(short_name(name), f"holds more than the {info.file_size} bytes its header "
                                                      f"declares")
                 if budget[0] < 0:
                     raise ArchiveError("size", f"the session's files expand to more than "
@@ -124,10 +125,10 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
         if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EFBIG):
             raise  # the server's storage, not the archive: the caller answers it
         if isinstance(e, (zipfile.BadZipFile,)) and "CRC" in str(e):
-            raise ArchiveError(_short(name), "corrupt: its checksum (CRC-32) does not match") from None
-        raise ArchiveError(_short(name), "corrupt: its compressed data cannot be read") from None
+            raise ArchiveError(short_name(name), "corrupt: its checksum (CRC-32) does not match") from None
+        raise ArchiveError(short_name(name), "corrupt: its compressed data cannot be read") from None
     if written != info.file_size:
-        raise ArchiveError(_short(name), f"holds {written} bytes, its header declares {info.file_size}")
+        raise ArchiveError(short_name(name), f"holds {written} bytes, its header declares {info.file_size}")
     return target
 
 

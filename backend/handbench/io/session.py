@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handbench.io.archive import short_name
 from handbench.io.c3d import MarkerData, read_c3d_many
 from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
@@ -260,12 +261,12 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
             return None
         return v
 
-    def name_of(obj, key, where, *, required=True):
+    def name_of(obj, key, where):
         """A short identifier string (subject, recording id)."""
-        v = need(obj, key, str, where) if required else obj.get(key)
+        v = need(obj, key, str, where)
         if v is None:
             return None
-        if not isinstance(v, str) or not 0 < len(v) <= MAX_ID_CHARS or any(ord(c) < 32 for c in v):
+        if not 0 < len(v) <= MAX_ID_CHARS or any(ord(c) < 32 for c in v):
             issues.append(SessionIssue("session.json", f"{where}{key}",
                                        f"must be 1–{MAX_ID_CHARS} characters without control characters"))
             return None
@@ -355,7 +356,7 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
             elif (vpath := confined(root, vfile)) is None:
                 issues.append(SessionIssue("session.json", f"{where}vicon", _OUTSIDE))
             elif not vpath.is_file():
-                issues.append(SessionIssue(_show_name(vfile), "file", "missing file"))
+                issues.append(SessionIssue(short_name(vfile), "file", "missing file"))
         vsync = rec.get("vicon_sync") if isinstance(rec, dict) else None
         if vsync is not None:
             ok = isinstance(vsync, dict) and set(vsync) <= {"offset_s", "drift"} and "offset_s" in vsync and all(
@@ -373,7 +374,7 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         if None in (rid, kind, gpath):
             continue
         n_before = len(issues)
-        gdata = _read_glove(gpath, _show_name(gfile), sensors, mags, gr, ar, k, conv, issues, kind)
+        gdata = _read_glove(gpath, short_name(gfile), sensors, mags, gr, ar, k, conv, issues, kind)
         events = _read_events(rec.get("events", []), f"{where}events", gdata, kind, issues)
         if len(issues) == n_before and gdata is not None:
             recordings.append(Recording(id=rid, kind=kind, glove=gdata, vicon=None, events=events,
@@ -384,11 +385,11 @@ def _load_folder(root: Path, *, read_vicon: bool) -> Session:
         for i, v in zip(with_vicon, data):
             vf = recordings[i].vicon_file
             if isinstance(v, ValueError):
-                issues.append(SessionIssue(_show_name(vf), "c3d", str(v)))
+                issues.append(SessionIssue(short_name(vf), "c3d", str(v)))
                 continue
             missing = sorted(expected_markers - set(v.labels))
             if missing:
-                issues.append(SessionIssue(_show_name(vf), "POINT:LABELS",
+                issues.append(SessionIssue(short_name(vf), "POINT:LABELS",
                                            f"labels do not match the hand model: missing {', '.join(missing)}"))
             recordings[i] = dataclasses.replace(recordings[i], vicon=v)
     if issues:
@@ -405,10 +406,6 @@ def _show(value, limit: int = 40) -> str:
     """A value from the user's manifest, quoted and cut short for a message."""
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 1] + "…"
-
-
-def _show_name(name: str) -> str:
-    return name if len(name) <= 80 else name[:60] + "…" + name[-10:]
 
 
 def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
@@ -429,12 +426,6 @@ def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
         return fs * table[fsu] / 32768.0, True
     issues.append(SessionIssue("session.json", where, f"unknown unit {_show(unit)}; one of counts, {', '.join(table)}"))
     return None
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Start and end (inclusive) indices of the True runs of a 1-D mask."""
-    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
 
 
 def _read_table(path: Path):
@@ -497,7 +488,7 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
     extra = sorted(cols - known)
     if extra:
         heads = sorted({c.rsplit("_", 1)[0] for c in extra})
-        shown = ", ".join(_show_name(h)[:40] for h in heads[:8]) + (" …" if len(heads) > 8 else "")
+        shown = ", ".join(short_name(h)[:40] for h in heads[:8]) + (" …" if len(heads) > 8 else "")
         issues.append(SessionIssue(gfile, "columns", f"unknown sensor or column(s): {shown} "
                                                      f"(not in glove.sensors/magnetometers)"))
     miss = sorted(known - cols)
@@ -534,10 +525,10 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         issues.append(SessionIssue(gfile, "t_s", "fewer than two samples"))
         return None
     report.samples, report.missing_samples = n, n - int(index.size)
+    rows_used = placed.rows[placed.index >= shift]  # the table rows behind ``index``
     t = placed.t0_s + (np.arange(n) + shift) * placed.spacing_s
     if report.max_jitter_ms < 1e-6:  # clean stamps: keep them exactly (the grid's arithmetic differs by 1e-14 s)
-        used = placed.rows[placed.index >= shift]
-        t = np.interp(np.arange(n), index, df["t_s"].to_numpy(dtype=np.float64)[used])
+        t = np.interp(np.arange(n), index, df["t_s"].to_numpy(dtype=np.float64)[rows_used])
     present = np.zeros(n, bool)
     present[index] = True
     runs = missing_runs(present)
@@ -545,7 +536,6 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
     report.longest_gap_s = max((b - a for a, b in runs), default=0) * placed.spacing_s
     report.gap_intervals_s = [(round(float(t[a]), 4), round(float(t[b - 1] + placed.spacing_s), 4)) for a, b in runs[:50]]
     on_acc = index % k == 0
-    rows_used = placed.rows[placed.index >= shift]
     s_count = len(sensors)
     m_count = -(-n // k)
     gyr = np.full((s_count, n, 3), np.nan)
@@ -644,19 +634,6 @@ def _not_numeric(col) -> str:
         if row is not None:
             return f"holds a value that is not a number at row {row}: {_show(col.iloc[row], 30)}"
     return f"holds {col.dtype} values, not numbers"
-
-
-def _fmt_runs(runs) -> str:
-    parts = [f"{a}" if a == b else f"{a}–{b}" for a, b in runs[:5]]
-    return ", ".join(parts) + (" …" if len(runs) > 5 else "")
-
-
-def _fmt_index_runs(idx: np.ndarray) -> str:
-    if idx.size == 0:
-        return ""
-    breaks = np.flatnonzero(np.diff(idx) > (np.min(np.diff(idx)) if idx.size > 1 else 1)) + 1
-    groups = np.split(idx, breaks)
-    return _fmt_runs([(int(g[0]), int(g[-1])) for g in groups])
 
 
 def _read_events(events, where, glove: GloveData | None, kind, issues) -> tuple[Event, ...]:
