@@ -15,11 +15,21 @@ _ALL = list(PAPER_FILTERS + BEYOND_PAPER)
 _PAPER = list(PAPER_FILTERS)
 
 
+class EventInfo(BaseModel):
+    """One labelled interval of a recording (a grasp held, a trial), glove time."""
+    name: str
+    start_s: float
+    end_s: float
+    label: str | None = None
+    trial: int | None = None
+
+
 class RecordingInfo(BaseModel):
     id: str
     kind: str
     duration_s: float
     events: int
+    segments: list[EventInfo] = Field(default_factory=list, description="the recording's events (grasps, trials) on the glove's clock")
     has_vicon: bool
     missing_samples: int = Field(0, description="glove instants without a row (dropped packets)")
     gaps: list[list[float]] = Field(default_factory=list, description="the first 50 gaps, each [start, end] s glove time")

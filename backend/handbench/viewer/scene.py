@@ -51,12 +51,18 @@ class HandScene:
         self._handles: dict = {}
         self._lock = threading.Lock()
         self.server.scene.set_up_direction("+z")
+        # Cheap to draw where WebGL is software (swiftshader on a 2-core machine: one frame with the
+        # default environment map and shadow maps took ~1 s and held up the whole page's frames):
+        # no image-based lighting, no shadow maps; the default lights alone shade the hands.
+        self.server.scene.configure_environment_map(None)
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.server.gui.configure_theme(control_width="small", show_logo=False,
                                         show_share_button=False)
         hl = model.hand_length_m
         self.server.initial_camera.position = (-1.2 * hl, -2.6 * hl, 2.6 * hl)  # oblique, from the wrist side
         self.server.initial_camera.look_at = (0.5 * hl, 0.0, 0.0)
-        self.server.scene.add_grid("/grid", width=0.8, height=0.8, cell_size=0.02, position=(0.1, 0.0, -0.04))
+        self.server.scene.add_grid("/grid", width=0.8, height=0.8, cell_size=0.02, position=(0.1, 0.0, -0.04),
+                                  shadow_opacity=0.0)
 
     # ---- scene content ----------------------------------------------------------------------
     def _offset(self, i: int) -> np.ndarray:
@@ -123,7 +129,8 @@ class HandScene:
             mesh = self.server.scene.add_mesh_skinned(
                 f"/hands/{name}", m.vertices, m.faces, bone_wxyzs=m.bind_wxyz, bone_positions=m.bind_position,
                 skin_weights=m.skin_weights, color=_rgb(COLORS[name]),
-                opacity=0.45 if overlay_ref else None, wxyz=_HAND_TO_WORLD)
+                opacity=0.45 if overlay_ref else None, wxyz=_HAND_TO_WORLD,
+                cast_shadow=False, receive_shadow=False)
             label = self.server.scene.add_label(f"/labels/{name}", _LABELS[name])
             self._handles[name] = (mesh, label)
         self._place()

@@ -101,8 +101,8 @@ export async function followRun(runId: string, onEvent: (run: RunInfo) => void, 
   return last;
 }
 
-/** Download an authenticated GET as a file. */
-export async function download(path: string, filename: string): Promise<void> {
+/** Download an authenticated GET as a file, reporting the fraction received (when the size is known). */
+export async function download(path: string, filename: string, onProgress?: (fraction: number) => void): Promise<void> {
   const res = await fetch(path, { headers: authHeaders() });
   if (!res.ok) {
     let body: unknown = null;
@@ -113,7 +113,19 @@ export async function download(path: string, filename: string): Promise<void> {
     }
     throw new Error(errorText(body, `export failed (HTTP ${res.status})`));
   }
-  saveBlob(await res.blob(), filename);
+  const total = Number(res.headers.get("content-length") ?? 0);
+  if (!onProgress || !res.body || !(total > 0)) return saveBlob(await res.blob(), filename);
+  const reader = res.body.getReader();
+  const parts: Uint8Array[] = [];
+  let got = 0;
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) break;
+    parts.push(value);
+    got += value.length;
+    onProgress(Math.min(1, got / total));
+  }
+  saveBlob(new Blob(parts as BlobPart[], { type: res.headers.get("content-type") ?? "application/octet-stream" }), filename);
 }
 
 /** Build a stored session's export (a zip) through the typed client and save it; rejects with the

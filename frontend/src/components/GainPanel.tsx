@@ -1,10 +1,10 @@
-import { useState } from "react";
+import { memo, useState } from "react";
 import type { FilterInfo } from "../api/client";
 import { COLORS } from "../lib/algorithms";
 import { fromSlider, parseGain, STEPS, toSlider, type GainSpec } from "../lib/gains";
 
 /** One filter's gains: a slider and a numeric field each, units shown, "paper defaults" to reset. */
-export function GainPanel({
+export const GainPanel = memo(function GainPanel({
   info,
   values,
   onChange,
@@ -13,11 +13,11 @@ export function GainPanel({
 }: {
   info: FilterInfo;
   values: Record<string, number>;
-  onChange: (values: Record<string, number>) => void;
+  onChange: (filter: FilterInfo["name"], values: Record<string, number>) => void;
   busy: boolean;
   error: string | null;
 }) {
-  const reset = () => onChange(Object.fromEntries(info.gains.map((g) => [g.name, g.default])));
+  const reset = () => onChange(info.name, Object.fromEntries(info.gains.map((g) => [g.name, g.default])));
   return (
     <fieldset className="gains" style={{ borderColor: COLORS[info.name] }} data-testid={`gains-${info.name}`}>
       <legend style={{ color: COLORS[info.name] }}>
@@ -25,13 +25,13 @@ export function GainPanel({
       </legend>
       {info.gains.map((g) => (
         <GainRow key={g.name} filter={info.name} spec={g} value={values[g.name] ?? g.default}
-          onChange={(v) => onChange({ ...values, [g.name]: v })} />
+          onChange={(v) => onChange(info.name, { ...values, [g.name]: v })} />
       ))}
       <button type="button" onClick={reset}>Paper defaults</button>
       {error && <p className="error" role="alert">{error}</p>}
     </fieldset>
   );
-}
+});
 
 function GainRow({ filter, spec, value, onChange }: { filter: string; spec: GainSpec; value: number; onChange: (v: number) => void }) {
   const [text, setText] = useState<string | null>(null);

@@ -1,21 +1,42 @@
 import Plotly from "plotly.js-dist-min";
-import { useEffect, useRef } from "react";
+import { memo, useEffect, useRef } from "react";
 import type { Figure } from "../lib/figures";
 
-/** A plotly figure; `cursor` (x, seconds) draws the shared timeline's vertical line. */
-export function Plot({ fig, testId, cursor, height = 320 }: { fig: Figure; testId: string; cursor?: number | null; height?: number }) {
+const CONFIG = { responsive: true, displaylogo: false };
+
+function cursorShape(x: number) {
+  return { type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1, line: { color: "#444", width: 1, dash: "dot" } };
+}
+
+/** A plotly figure, redrawn (Plotly.react) only when `fig` or `height` is a new value — keep them
+ *  memoised.  `cursor` (x, seconds) is the shared timeline's vertical line: moving it relayouts that
+ *  one shape, never the data. */
+export const Plot = memo(function Plot({ fig, testId, cursor, height = 320 }: {
+  fig: Figure; testId: string; cursor?: number | null; height?: number;
+}) {
   const ref = useRef<HTMLDivElement>(null);
+  const drawn = useRef(false);
+  const at = useRef<number | null | undefined>(cursor);
+  const withCursor = cursor !== undefined;
+  useEffect(() => {
+    at.current = cursor;
+    if (!drawn.current || cursor === undefined || cursor === null) return;
+    const k = ((fig.layout as { shapes?: object[] }).shapes ?? []).length; // the cursor is the last shape
+    void Plotly.relayout(ref.current!, { [`shapes[${k}].x0`]: cursor, [`shapes[${k}].x1`]: cursor });
+    // only the cursor (declared first: a new figure drawn in the same commit takes it from `at`)
+    // eslint-disable-next-line react-hooks/exhaustive-deps
+  }, [cursor]);
   useEffect(() => {
     const el = ref.current!;
-    const shapes =
-      cursor === null || cursor === undefined
-        ? []
-        : [{ type: "line", xref: "x", yref: "paper", x0: cursor, x1: cursor, y0: 0, y1: 1, line: { color: "#444", width: 1, dash: "dot" } }];
-    void Plotly.react(el, fig.data, { ...fig.layout, height, autosize: true, shapes }, { responsive: true, displaylogo: false });
-  }, [fig, cursor, height]);
+    const own = ((fig.layout as { shapes?: object[] }).shapes ?? []) as object[];
+    const shapes = withCursor ? [...own, cursorShape(at.current ?? 0)] : own;
+    void Plotly.react(el, fig.data, { ...fig.layout, height, autosize: true, shapes }, CONFIG).then(() => {
+      drawn.current = true;
+    });
+  }, [fig, height, withCursor]);
   useEffect(() => {
     const el = ref.current!;
     return () => Plotly.purge(el);
   }, []);
   return <div ref={ref} className="plot" data-testid={testId} />;
-}
+});

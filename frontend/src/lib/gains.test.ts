@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { fromSlider, overrides, parseGain, STEPS, toSlider, type GainSpec } from "./gains";
+import { fromSlider, gainsSummary, overrides, parseGain, sameGains, STEPS, toSlider, type GainSpec } from "./gains";
 
 const beta: GainSpec = {
   name: "beta", label: "β", unit: "rad/s", default: 0.041, min: 0, max: 0.5, scale: "linear",
@@ -35,5 +35,22 @@ describe("gain sliders", () => {
   });
   it("sends only changed gains", () => {
     expect(overrides([beta, noise], { beta: 0.041, gyr_noise: 2e-5 })).toEqual({ gyr_noise: 2e-5 });
+  });
+});
+
+describe("the gains on screen against a run's", () => {
+  const zeta: GainSpec = { ...beta, name: "zeta", label: "ζ", default: 0.02 };
+  const alpha: GainSpec = { ...beta, name: "alpha", label: "α", unit: "", default: 0.85 };
+  const filters = [{ name: "madgwick", label: "Madgwick", gains: [beta, zeta] }, { name: "gncf", label: "GN+CF", gains: [alpha] }];
+  it("compares value by value, defaults filled in", () => {
+    expect(sameGains(filters, { madgwick: { beta: 0.041, zeta: 0.02 } }, {})).toBe(true);
+    expect(sameGains(filters, { madgwick: { beta: 0.05 } }, { madgwick: { beta: 0.05 } })).toBe(true);
+    expect(sameGains(filters, { madgwick: { beta: 0.05 } }, {})).toBe(false);
+    expect(sameGains(filters, {}, { gncf: { alpha: 0.9 } })).toBe(false);
+  });
+  it("says which gains differ from the paper's", () => {
+    expect(gainsSummary(filters, { madgwick: { beta: 0.041, zeta: 0.02 }, gncf: { alpha: 0.85 } })).toBe("the paper's gains");
+    expect(gainsSummary(filters, { madgwick: { beta: 0.05, zeta: 0.02 }, gncf: { alpha: 0.9 } }))
+      .toBe("Madgwick: β 0.05 rad/s; GN+CF: α 0.9 (others at the paper's gains)");
   });
 });

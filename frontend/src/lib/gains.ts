@@ -39,3 +39,29 @@ export function overrides(specs: GainSpec[], values: Record<string, number>): Re
   for (const g of specs) if (values[g.name] !== undefined && values[g.name] !== g.default) out[g.name] = values[g.name];
   return out;
 }
+
+/** Every gain's value: the screen's, else the filter's default. */
+function full(specs: GainSpec[], values: Record<string, number> | undefined): Record<string, number> {
+  return Object.fromEntries(specs.map((g) => [g.name, values?.[g.name] ?? g.default]));
+}
+
+/** The gains on screen equal a run's (its overrides over the defaults), filter by filter. */
+export function sameGains(filters: { name: string; gains: GainSpec[] }[], screen: Record<string, Record<string, number>>,
+  runOverrides: Record<string, Record<string, unknown>> | undefined): boolean {
+  return filters.every((f) => {
+    const a = full(f.gains, screen[f.name]);
+    const b = full(f.gains, runOverrides?.[f.name] as Record<string, number> | undefined);
+    return f.gains.every((g) => a[g.name] === b[g.name]);
+  });
+}
+
+/** The gains on screen in words: each filter's that differ from the paper's, else "the paper's gains". */
+export function gainsSummary(filters: { name: string; label: string; gains: GainSpec[] }[],
+  screen: Record<string, Record<string, number>>): string {
+  const parts = filters.flatMap((f) => {
+    const o = overrides(f.gains, screen[f.name] ?? {});
+    const said = f.gains.filter((g) => g.name in o).map((g) => `${g.label} ${o[g.name]}${g.unit ? " " + g.unit : ""}`);
+    return said.length ? [`${f.label}: ${said.join(", ")}`] : [];
+  });
+  return parts.length ? parts.join("; ") + " (others at the paper's gains)" : "the paper's gains";
+}

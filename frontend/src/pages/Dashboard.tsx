@@ -1,4 +1,4 @@
-import { useCallback, useEffect, useMemo, useRef, useState } from "react";
+import { memo, useCallback, useEffect, useMemo, useRef, useState } from "react";
 import {
   api, download, downloadExport, errorText, followRun, viewerUrl,
   type FilterInfo, type RunInfo, type Schemas, type SessionInfo, type Traces,
@@ -12,9 +12,12 @@ import {
   dofErrors, fmt, headlineMetric, merged, pointingRmse, poseErrors, repeatability, TABLE_II, type Figure, type Metrics,
 } from "../lib/figures";
 import { EXPORT_FORMATS, exportFileName, exportRequest, type ExportFormat } from "../lib/exports";
-import { overrides } from "../lib/gains";
-import { latest, type Latest } from "../lib/latest";
-import { errorSeries, rows, timeAxis } from "../lib/traces";
+import { coalesce, type Coalesced } from "../lib/coalesce";
+import { choiceLabel, chosenDofs, dofGroups } from "../lib/dofs";
+import { gainsSummary, overrides, sameGains } from "../lib/gains";
+import { extent, niceRange, traceFigure, type Segment, type Series } from "../lib/tracefig";
+import { rows, timeAxis } from "../lib/traces";
+import { readViewState, viewHash } from "../lib/urlstate";
 
 type RunResult = Schemas["RunResult"];
 type JointMethod = Schemas["RunRequest"]["method"] & string;
@@ -27,13 +30,7 @@ const METHOD_LABELS: Record<JointMethod, string> = {
 };
 type Gains = Record<Algorithm, Record<string, number>>;
 
-interface Decoded {
-  t: Float64Array;
-  dofs: string[];
-  imu: Float32Array[];
-  opticalDofs: string[];
-  optical: Float32Array[];
-}
+type Decoded = Series;
 
 function decode(tr: Traces): Decoded {
   return {
@@ -58,8 +55,9 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   const [run, setRun] = useState<RunInfo | null>(null);
   const [result, setResult] = useState<RunResult | null>(null);
   const [error, setError] = useState<string | null>(null);
+  const initial = useMemo(() => readViewState(window.location.hash), []);
   const [recording, setRecording] = useState<string>("");
-  const [dof, setDof] = useState("I_MCP_flex");
+  const [dof, setDof] = useState(initial.dof ?? "I_MCP_flex"); // one DoF, or "finger:I" for a whole finger
   const [runTraces, setRunTraces] = useState<Partial<Record<Algorithm, Decoded>>>({});
   const [tuned, setTuned] = useState<Partial<Record<Algorithm, { traces: Decoded; metrics: Metrics }>>>({});
   const [gains, setGains] = useState<Gains | null>(null);
@@ -72,6 +70,9 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   const [exportFormat, setExportFormat] = useState<ExportFormat>("csv");
   const [exporting, setExporting] = useState(false);
   const exportingRef = useRef(false); // a second click before the re-render cannot start a second export
+  const [reporting, setReporting] = useState<{ step: string; fraction: number } | null>(null);
+  const reportingRef = useRef(false);
+  const viewerRef = useRef<HTMLIFrameElement>(null);
   const method: JointMethod = run?.params.method ?? "anatomical"; // the joint angles on screen: the run's
 
   // ---- loading ---------------------------------------------------------------------------
@@ -103,7 +104,8 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       const s = await api.GET("/api/sessions/{session_id}", { params: { path: { session_id: sessionId } } });
       if (s.error) return setError(errorText(s.error));
       setSession(s.data);
-      const rec = s.data.recordings.find((r) => r.kind === "circular_pointing") ?? s.data.recordings.find((r) => r.has_vicon);
+      const asked = s.data.recordings.find((r) => r.id === initial.recording);
+      const rec = asked ?? s.data.recordings.find((r) => r.kind === "circular_pointing") ?? s.data.recordings.find((r) => r.has_vicon);
       setRecording(rec?.id ?? s.data.recordings[0].id);
       const f = await api.GET("/api/filters");
       if (f.data) {
@@ -112,7 +114,12 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       }
       await loadRun();
     })();
-  }, [sessionId, loadRun]);
+  }, [sessionId, loadRun, initial]);
+
+  // the view lives in the address (a reload or a shared link shows the same recording and DoF)
+  useEffect(() => {
+    if (recording) window.history.replaceState(null, "", viewHash(sessionId, { recording, dof }));
+  }, [sessionId, recording, dof]);
 
   // the gains start at the run's
   useEffect(() => {
@@ -158,16 +165,14 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     // eslint-disable-next-line react-hooks/exhaustive-deps
   }, [run, recording, result, sessionId]);
 
-  // ---- live tuning (debounced, latest wins, per filter) ----------------------------------------
-  const tuners = useRef<Partial<Record<Algorithm, Latest<Record<string, number>>>>>({});
+  // ---- live tuning: per filter one request in flight, the newest gains next --------------------
+  const tuners = useRef<Partial<Record<Algorithm, Coalesced<Record<string, number>>>>>({});
   useEffect(() => {
-    const made: Partial<Record<Algorithm, Latest<Record<string, number>>>> = {};
+    const made: Partial<Record<Algorithm, Coalesced<Record<string, number>>>> = {};
     for (const f of filters) {
       const name = f.name;
-      made[name] = latest(
-        120,
-        async (values, signal) => {
-          setBusy((b) => ({ ...b, [name]: true }));
+      made[name] = coalesce(
+        async (values: Record<string, number>, signal: AbortSignal) => {
           const { data, error } = await api.POST("/api/sessions/{session_id}/retune", {
             params: { path: { session_id: sessionId } },
             body: { filter: name, params: overrides(f.gains, values), recording, method },
@@ -176,13 +181,13 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
           if (error) throw new Error(errorText(error));
           return data;
         },
-        (data) => {
+        (data, _values, more) => {
           setTuned((x) => ({ ...x, [name]: { traces: decode(data.traces), metrics: data.metrics } }));
-          setBusy((b) => ({ ...b, [name]: false }));
+          setBusy((b) => ({ ...b, [name]: more }));
           setTuneErr((e) => ({ ...e, [name]: null }));
         },
-        (err) => {
-          setBusy((b) => ({ ...b, [name]: false }));
+        (err, _values, more) => {
+          setBusy((b) => ({ ...b, [name]: more }));
           setTuneErr((e) => ({ ...e, [name]: err instanceof Error ? err.message : String(err) }));
         },
       );
@@ -199,14 +204,15 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     void api.DELETE("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } } });
   }, [sessionId]);
 
-  const changeGains = (name: Algorithm, values: Record<string, number>) => {
+  const changeGains = useCallback((name: Algorithm, values: Record<string, number>) => {
     setGains((g) => (g ? { ...g, [name]: values } : g));
+    setBusy((b) => (b[name] ? b : { ...b, [name]: true })); // the busy mark in the same frame as the slider
     tuners.current[name]?.push(values);
-  };
+  }, []);
 
   // ---- the shared clock --------------------------------------------------------------------
   const seeker = useMemo(
-    () => latest<number, unknown>(0, (ts, signal) =>
+    () => coalesce<number, unknown>((ts, signal) =>
       api.PATCH("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } }, body: { t_s: ts }, signal }),
     () => {}),
     [sessionId],
@@ -220,50 +226,32 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     await api.PATCH("/api/sessions/{session_id}/viewer", { params: { path: { session_id: sessionId } }, body: { layout: l } });
   };
 
-  // ---- derived plot data ---------------------------------------------------------------------
-  const shown = (a: Algorithm): Decoded | undefined => tuned[a]?.traces ?? runTraces[a];
+  // ---- derived plot data (memoised: a tune call changes one filter's; only its plots redraw) ----
   const metrics = useMemo(() => {
     const m = {} as Record<Algorithm, Metrics>;
     if (result) for (const a of ALGORITHMS) if (result.algorithms[a]) m[a] = merged(result.algorithms[a].metrics, tuned[a]?.metrics);
     return m;
   }, [result, tuned]);
-  const dofs = Object.values(runTraces).find((d) => d?.dofs.length)?.dofs ?? [];
-
-  const traceFigure = (a: Algorithm): { fig: Figure; rmse: number } => {
-    const d = shown(a);
-    if (!d) return { fig: { data: [], layout: {} }, rmse: NaN };
-    const j = d.dofs.indexOf(dof);
-    const k = d.opticalDofs.indexOf(dof);
-    const x = Array.from(d.t);
-    const data: object[] = [{ type: "scatter", mode: "lines", name: LABELS[a], x, y: Array.from(d.imu[j] ?? []), line: { color: COLORS[a], width: 1.5 } }];
-    let rmse = NaN;
-    if (k >= 0) {
-      const opt = d.optical[k];
-      const { err, rmse: r } = errorSeries(d.imu[j], opt);
-      rmse = r;
-      data.unshift({ type: "scatter", mode: "lines", name: "VICON", x, y: Array.from(opt, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#000", dash: "dash", width: 1 } });
-      data.push({ type: "scatter", mode: "lines", name: "error", x, y: Array.from(err, (v) => (Number.isFinite(v) ? v : null)), line: { color: "#888", width: 1 }, yaxis: "y2" });
+  const allDofs = useMemo(() => Object.values(runTraces).find((d) => d?.dofs.length)?.dofs ?? [], [runTraces]);
+  const shownDofs = useMemo(() => chosenDofs(dof, allDofs), [dof, allDofs]);
+  const rec = session?.recordings.find((r) => r.id === recording);
+  // one angle range for every filter's plot (the run's traces and VICON; widened by a tuned trace)
+  const rangeKey = useMemo(() => {
+    const arrays: ArrayLike<number>[] = [];
+    const series = [...Object.values(runTraces), ...Object.values(tuned).map((x) => x?.traces)];
+    for (const d of series) {
+      if (!d) continue;
+      for (const x of shownDofs) {
+        const j = d.dofs.indexOf(x);
+        const k = d.opticalDofs.indexOf(x);
+        if (j >= 0) arrays.push(d.imu[j]);
+        if (k >= 0) arrays.push(d.optical[k]);
+      }
     }
-    // the glove's gaps (dropped packets, bridged): shaded on the time axis
-    const gaps = session?.recordings.find((r) => r.id === recording)?.gaps ?? [];
-    const shapes = gaps.map(([x0, x1]) => ({ type: "rect", xref: "x", yref: "paper", x0, x1, y0: 0, y1: 1, fillcolor: "#f4b400", opacity: 0.25, line: { width: 0 } }));
-    return {
-      fig: {
-        data,
-        layout: {
-          shapes,
-          title: { text: `${LABELS[a]} — ${dof}`, font: { size: 13 } },
-          xaxis: { title: { text: "time (s)" } },
-          yaxis: { title: { text: "angle (°)" } },
-          yaxis2: { title: { text: "error (°)" }, overlaying: "y", side: "right", showgrid: false },
-          margin: { l: 45, r: 45, t: 30, b: 75 },
-          legend: { orientation: "h", y: -0.32 },
-        },
-      },
-      rmse,
-    };
-  };
-
+    const [lo, hi] = extent(arrays);
+    return Number.isFinite(lo) ? niceRange(lo, hi).range.join(",") : "";
+  }, [runTraces, tuned, shownDofs]);
+  const yRange = useMemo(() => (rangeKey ? (rangeKey.split(",").map(Number) as [number, number]) : null), [rangeKey]);
   const rerun = async (how: JointMethod = method) => {
     if (!gains) return;
     const ov = Object.fromEntries(filters.map((f) => [f.name, overrides(f.gains, gains[f.name])]));
@@ -278,6 +266,36 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       setError(e instanceof Error ? e.message : String(e));
     } finally {
       setWorking(null);
+    }
+  };
+
+  const gainsOnScreen = gains && filters.length ? gainsSummary(filters, gains) : "";
+  const exportReport = async () => {
+    if (!run || !session || !gains || reportingRef.current) return;
+    reportingRef.current = true;
+    try {
+      let target = run;
+      if (!sameGains(filters, gains, run.params.overrides as Record<string, Record<string, unknown>>)) {
+        // the report is of a finished run: run the session at the gains on screen first
+        setReporting({ step: "re-running at the gains on screen", fraction: 0 });
+        const ov = Object.fromEntries(filters.map((f) => [f.name, overrides(f.gains, gains[f.name])]));
+        const { data, error } = await api.POST("/api/sessions/{session_id}/runs", {
+          params: { path: { session_id: sessionId } }, body: { overrides: ov as never, method },
+        });
+        if (error) throw new Error(errorText(error));
+        const end = await followRun(data.id, (r) => setReporting({ step: `re-running at the gains on screen: ${r.step}`, fraction: 0.9 * r.progress }));
+        if (end.status !== "done") throw new Error(`The run at the gains on screen ${end.status}: ${end.error ?? "no reason given"}.`);
+        target = end;
+      }
+      setReporting({ step: "downloading the report", fraction: 0.9 });
+      await download(`/api/runs/${target.id}/report`, `handbench-${session.subject}.html`,
+        (f) => setReporting({ step: "downloading the report", fraction: 0.9 + 0.1 * f }));
+      if (target.id !== run.id) await loadRun(); // the screen now shows that run
+    } catch (e) {
+      setError(e instanceof Error ? e.message : String(e));
+    } finally {
+      reportingRef.current = false;
+      setReporting(null);
     }
   };
 
@@ -307,12 +325,23 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
             {session.recordings.map((r) => <option key={r.id} value={r.id}>{r.id} ({r.kind}, {r.duration_s.toFixed(0)} s)</option>)}
           </select>
         </label>
-        <label>DoF{" "}
+        <label>Joint{" "}
           <select value={dof} onChange={(e) => setDof(e.target.value)} data-testid="dof">
-            {dofs.map((d) => <option key={d}>{d}</option>)}
+            {!allDofs.includes(dof) && !dof.startsWith("finger:") && <option value={dof}>{choiceLabel(dof)}</option>}
+            {dofGroups(allDofs).map((g) => (
+              <optgroup key={g.label} label={g.label}>
+                {g.options.map((o) => <option key={o.value} value={o.value}>{o.label}</option>)}
+              </optgroup>
+            ))}
           </select>
         </label>
-        {run && <button type="button" data-testid="export-report" onClick={() => download(`/api/runs/${run.id}/report`, `handbench-${session.subject}.html`).catch((e) => setError(String(e.message ?? e)))}>Export report (HTML)</button>}
+        {run && (
+          <span className="export-report" title={`The session's report (Table II, figures, CPU time) at ${gainsOnScreen}`}>
+            <button type="button" data-testid="export-report" disabled={!!reporting || !!working} aria-busy={!!reporting}
+                    onClick={() => void exportReport()}>{reporting ? "Exporting report…" : "Export report (HTML)"}</button>
+            <small data-testid="report-gains"> at {gainsOnScreen}</small>
+          </span>
+        )}
         {run && (
           <span className="export-angles" title="Every filter's and VICON's joint angles of the measured recordings, at the run's gains and method (docs/formats.md)">
             <select value={exportFormat} disabled={exporting} data-testid="export-format"
@@ -333,34 +362,24 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
         <button type="button" onClick={() => void rerun()} disabled={!!working || !gains}>Re-run every recording with these gains</button>
       </header>
       {working && <Progress label={`processing: ${working.step}`} fraction={working.progress} testId="rerun-progress" />}
+      {reporting && <Progress label={reporting.step} fraction={reporting.fraction} testId="report-progress" />}
       {error && <p className="error" role="alert">{error}</p>}
-      {(() => {
-        const r = session.recordings.find((x) => x.id === recording);
-        return r?.imperfect ? <p className="warning" data-testid="stream-warning">Glove stream: {r.imperfect} (gaps shaded in the plots)</p> : null;
-      })()}
+      {rec?.imperfect && <p className="warning" data-testid="stream-warning">Glove stream: {rec.imperfect} (gaps shaded in the plots)</p>}
       {!run && <p>This session has no finished run yet. <button type="button" onClick={() => void rerun()}>Process it</button></p>}
       {run && result && gains && (
         <>
           <section className="gain-row">
             {filters.filter((f) => result.algorithms[f.name]).map((f) => (
-              <GainPanel key={f.name} info={f} values={gains[f.name]} onChange={(v) => changeGains(f.name, v)}
+              <GainPanel key={f.name} info={f} values={gains[f.name]} onChange={changeGains}
                 busy={!!busy[f.name]} error={tuneErr[f.name] ?? null} />
             ))}
           </section>
           <section className="traces">
-            {ALGORITHMS.filter((a) => result.algorithms[a]).map((a) => {
-              const { fig, rmse } = traceFigure(a);
-              const headline = recordingError(kind, metrics[a]);
-              return (
-                <div key={a} className="trace">
-                  <Plot fig={fig} testId={`trace-${a}`} cursor={cursor} height={260} />
-                  <p className="num">
-                    <span data-testid={`dof-rmse-${a}`}>{dof} RMSE {fmt(rmse)}°</span>
-                    {headline.label && <> · <span data-testid={`rec-error-${a}`}>{headline.label} {fmt(headline.value)}°</span></>}
-                  </p>
-                </div>
-              );
-            })}
+            {ALGORITHMS.filter((a) => result.algorithms[a]).map((a) => (
+              <TracePanel key={a} algorithm={a} dofs={shownDofs} shown={tuned[a]?.traces ?? runTraces[a]}
+                base={tuned[a] ? runTraces[a] : undefined} yRange={yRange} gaps={rec?.gaps} segments={rec?.segments}
+                cursor={cursor} headline={recordingError(kind, metrics[a])} />
+            ))}
           </section>
           <section className="viewer-row">
             <div className="viewer">
@@ -368,22 +387,64 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
                 <h2>3D view</h2>
                 <label><input type="radio" checked={layout3d === "side_by_side"} onChange={() => setLayout("side_by_side")} /> side by side</label>
                 <label><input type="radio" checked={layout3d === "overlay"} onChange={() => setLayout("overlay")} /> overlaid</label>
+                <button type="button" className="fullscreen" data-testid="viewer-fullscreen" disabled={!viewer}
+                        onClick={() => void viewerRef.current?.requestFullscreen()}>Fullscreen</button>
               </div>
-              {viewer && <iframe title="3D hands" src={viewerUrl(viewer)} data-testid="viewer" />}
+              {viewer && <iframe ref={viewerRef} title="3D hands" src={viewerUrl(viewer)} data-testid="viewer" allow="fullscreen" allowFullScreen />}
               <Timeline duration={duration} t={t} onTime={onTime} />
             </div>
             <TableII result={result} metrics={metrics} tunedFor={Object.keys(tuned) as Algorithm[]} />
           </section>
-          <section className="figs">
-            <Plot fig={dofErrors(metrics)} testId="fig-dof-errors" />
-            <Plot fig={poseErrors(metrics)} testId="fig-pose-errors" />
-            <Plot fig={repeatability(metrics, "flat")} testId="fig-repeat-flat" />
-            <Plot fig={repeatability(metrics, "clenched")} testId="fig-repeat-clenched" />
-            <Plot fig={pointingRmse(metrics)} testId="fig-pointing" />
-          </section>
+          <Figures metrics={metrics} />
         </>
       )}
     </main>
+  );
+}
+
+/** One filter's joint-angle plot and its numbers; redrawn only when its own data change. */
+const TracePanel = memo(function TracePanel({ algorithm, dofs, shown, base, yRange, gaps, segments, cursor, headline }: {
+  algorithm: Algorithm; dofs: string[]; shown?: Decoded; base?: Decoded; yRange: [number, number] | null;
+  gaps?: number[][]; segments?: Segment[]; cursor: number; headline: { label: string; value: number | null | undefined };
+}) {
+  const drawn = useMemo(() => (shown && dofs.length
+    ? traceFigure({ label: LABELS[algorithm], color: COLORS[algorithm], dofs, shown, base, yRange, gaps, segments })
+    : { fig: { data: [], layout: {} }, rmse: [] as number[] }), [algorithm, dofs, shown, base, yRange, gaps, segments]);
+  const rmse = drawn.rmse.filter(Number.isFinite);
+  return (
+    <div className="trace">
+      <Plot fig={drawn.fig} testId={`trace-${algorithm}`} cursor={cursor} height={dofs.length > 1 ? 170 + 110 * dofs.length : 280} />
+      <p className="num">
+        <span data-testid={`dof-rmse-${algorithm}`}>
+          {dofs.length === 1 ? `RMSE ${fmt(drawn.rmse[0])}°` : `RMSE ${rmse.length ? rmse.map((r) => fmt(r)).join(" / ") : "–"}°`}
+        </span>
+        {headline.label && <> · <span data-testid={`rec-error-${algorithm}`}>{headline.label} {fmt(headline.value)}°</span></>}
+      </p>
+    </div>
+  );
+});
+
+/** A figure whose value did not change keeps its identity (its plot is not redrawn). */
+function useStableFigure(fig: Figure): Figure {
+  const key = JSON.stringify(fig);
+  return useMemo(() => JSON.parse(key) as Figure, [key]);
+}
+
+/** The paper's figures (Figs. 4–8) of this session; each redrawn only when its own numbers change. */
+function Figures({ metrics }: { metrics: Record<Algorithm, Metrics> }) {
+  const dof = useStableFigure(dofErrors(metrics));
+  const pose = useStableFigure(poseErrors(metrics));
+  const flat = useStableFigure(repeatability(metrics, "flat"));
+  const clenched = useStableFigure(repeatability(metrics, "clenched"));
+  const pointing = useStableFigure(pointingRmse(metrics));
+  return (
+    <section className="figs">
+      <Plot fig={dof} testId="fig-dof-errors" />
+      <Plot fig={pose} testId="fig-pose-errors" />
+      <Plot fig={flat} testId="fig-repeat-flat" />
+      <Plot fig={clenched} testId="fig-repeat-clenched" />
+      <Plot fig={pointing} testId="fig-pointing" />
+    </section>
   );
 }
 

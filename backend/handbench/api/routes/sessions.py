@@ -26,8 +26,12 @@ def summary_of(session) -> dict:
     return {"hand_length_m": session.hand_length_m, "sensors": list(g.sensors),
             "magnetometers": [s for s, m in zip(g.sensors, g.has_mag) if m],
             "recordings": [{"id": r.id, "kind": r.kind, "duration_s": round(r.glove.duration_s, 3),
-                            "events": len(r.events), "has_vicon": r.vicon is not None, **_stream(r.glove)}
+                            "events": len(r.events), "segments": [_event(e) for e in r.events], "has_vicon": r.vicon is not None, **_stream(r.glove)}
                            for r in session.recordings]}
+
+
+def _event(e) -> dict:
+    return {"name": e.name, "start_s": round(e.start_s, 3), "end_s": round(e.end_s, 3), "label": e.label, "trial": e.trial}
 
 
 def _stream(glove) -> dict:
