@@ -3,6 +3,9 @@ frontend on sample data; upload the sample session through the page, wait for pr
 the β slider and see the Madgwick trace and its error change within one second, see the 3D
 viewer connected, export the HTML report.  Screenshots of each page go to test-artifacts/."""
 
+import html
+import json
+import re
 import shutil
 import subprocess
 import sys
@@ -90,7 +93,12 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     errors = []
     page.on("pageerror", lambda e: errors.append(f"{e} at {e.stack}"))
     # the Content-Security-Policy lets through everything the pages need (a refusal is logged)
-    page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
+    # and no script error in the page or the 3D view's frame (the refused uploads below log their 4xx
+    # as "Failed to load resource": expected; a 5xx is not)
+    page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text or (
+        m.type == "error" and not m.text.startswith("Failed to load resource: the server responded with a status of 4"))
+        else None)
+    page.on("response", lambda r: errors.append(f"{r.status} {r.url}") if r.status >= 500 else None)
     page.goto(service + "/")
     page.get_by_role("heading", name="Sessions").wait_for()
     page.locator("[data-testid=sessions] tbody tr").first.wait_for()  # the list is fetched after the page
@@ -151,6 +159,10 @@ def test_upload_tune_view_export(service, browser, tmp_path):
 
     # move the β slider (keyboard, as a user would): trace and error follow (how fast is a
     # benchmark's question, not a test's: the wait only bounds a hang)
+    # (each plot's data array is kept to see which plots get new data: only Madgwick's trace and the
+    # one bar chart whose numbers the tuned recording changes — pointing — may)
+    page.evaluate("() => { window.__plots = {}; document.querySelectorAll('.plot').forEach("
+                  "e => window.__plots[e.dataset.testid] = e.data); }")
     slider = page.get_by_test_id("slider-madgwick-beta")
     slider.focus()
     for _ in range(60):  # 60 steps of 0.0005 rad/s: β 0.041 → 0.071
@@ -163,6 +175,10 @@ def test_upload_tune_view_export(service, browser, tmp_path):
             return tr && JSON.stringify(tr.y.slice(0, 400)) !== JSON.stringify(before) && e !== err; }""",
         arg=[before, err_before], timeout=20000)
     assert page.get_by_test_id("rec-error-ekf").inner_text() == ekf_before  # only Madgwick re-ran
+    time.sleep(1)
+    redrawn = page.evaluate("() => [...document.querySelectorAll('.plot')].filter("
+                            "e => e.data !== window.__plots[e.dataset.testid]).map(e => e.dataset.testid).sort()")
+    assert redrawn == ["fig-pointing", "trace-madgwick"], redrawn
     # a typed value the filter does not accept is refused with its range and unit (the backend's
     # range, from /api/filters: wider than the slider's)
     field = page.get_by_test_id("value-madgwick-beta")
@@ -173,21 +189,32 @@ def test_upload_tune_view_export(service, browser, tmp_path):
 
     # the shared timeline: seeking moves the 3D view's clock
     page.get_by_test_id("seek").fill("5")
-    sid = page.url.rsplit("/", 1)[-1]
+    sid = re.search(r"#/session/([\w-]+)", page.url).group(1)  # the hash also carries ?recording=…&dof=…
     t0 = time.time()
     while httpx.get(f"{service}/api/sessions/{sid}/viewer").json()["t_s"] != 5.0:
         assert time.time() - t0 < 5, "the viewer did not follow the timeline"
         time.sleep(0.1)
 
-    # export the session's HTML report
-    with page.expect_download() as dl:
-        page.get_by_test_id("export-report").click()
+    # export the session's HTML report: at the gains on screen (β 0.071, not the run's), said beside
+    # the button; the session is re-run at them first, with its progress shown
+    assert "Madgwick: β 0.071 rad/s" in page.get_by_test_id("report-gains").inner_text()
+    n_runs = len(httpx.get(f"{service}/api/sessions/{sid}/runs").json())
+    with page.expect_download(timeout=180000) as dl:
+        page.evaluate("() => { const b = document.querySelector('[data-testid=export-report]'); b.click(); b.click(); }")
+        page.get_by_test_id("report-progress").wait_for(timeout=30000)
     report = Path(dl.value.path()).read_text(encoding="utf-8")
     runs = httpx.get(f"{service}/api/sessions/{sid}/runs").json()
+    assert len(runs) == n_runs + 1  # one re-run: the second click did not start another
+    assert runs[-1]["params"]["overrides"]["madgwick"] == {"beta": 0.071}
     res = httpx.get(f"{service}/api/runs/{runs[-1]['id']}/result").json()
+    assert res["algorithms"]["madgwick"]["params"]["beta"] == 0.071
     v = res["algorithms"]["madgwick"]["table_ii"]["pointing_rmse_deg"]
     assert "<table id=\"table-ii\">" in report and f"<td class=num>{v:.2f}</td>" in report
+    shown = re.search(r"<li><b>Madgwick</b>: <code>(.*?)</code></li>", report).group(1)
+    assert json.loads(html.unescape(shown))["beta"] == 0.071  # the report's parameters are the screen's
     assert dl.value.suggested_filename == "handbench-S01.html"
+    page.wait_for_function("() => !document.querySelector('[data-testid=export-report]').disabled")
+    assert "Madgwick: β 0.071 rad/s" in page.get_by_test_id("report-gains").inner_text()  # the run now shown
 
     # export the angles (OpenSim .mot + the hand's .osim): two clicks in one go start one export, and
     # the zip's files parse in OpenSim
@@ -228,7 +255,25 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     poses = httpx.get(f"{service}/api/sessions/{sid}/viewer/poses").json()
     hands = set(poses)
     assert "optical" not in hands and {"ekf", "gncf", "madgwick", "vqf"} <= hands, hands
+    frame.locator("canvas").first.wait_for(timeout=30000)  # the 3D view still draws (not blank)
+    assert page.get_by_test_id("dof-rmse-madgwick").inner_text() == "no VICON for this joint here"
+
+    # the address keeps recording and joint: a reload shows the same view; the picker names joints
+    # by finger and offers a whole finger (its DoFs in one plot, one row each)
+    page.get_by_test_id("dof").select_option("finger:M")
+    page.wait_for_function("() => location.hash.includes('dof=finger%3AM')")
+    assert "recording=repeatability_flat" in page.url
+    page.reload()
+    page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
+                           " return e && e.data && e.data.length >= 4; }", timeout=60000)
+    assert page.get_by_test_id("recording").input_value() == "repeatability_flat"
+    assert page.get_by_test_id("dof").input_value() == "finger:M"
+    names = page.evaluate("() => document.querySelector('[data-testid=trace-madgwick]').data.map(t => t.name)")
+    assert names == ["Madgwick M_MCP_flex", "Madgwick M_MCP_abd", "Madgwick M_PIP", "Madgwick M_DIP"], names
+    labels = page.locator("[data-testid=dof] optgroup[label=Index] option").all_inner_texts()
+    assert labels[:3] == ["Index: whole finger (4 DoFs)", "Index MCP flexion", "Index MCP abduction"], labels
     page.get_by_test_id("recording").select_option("circular_pointing")
+    page.get_by_test_id("dof").select_option("I_MCP_flex")
 
     # the study page
     page.get_by_role("link", name="Study").click()

@@ -207,9 +207,13 @@ def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(servi
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 720})
+        sockets = []
+        page.on("websocket", lambda ws: sockets.append(ws.url))
         page.goto(f"{base}/viewer/{sid}/?token=tok3n")
         page.get_by_text("Connected").wait_for(timeout=30000)
-        assert page.locator(f"input[value='ws://127.0.0.1:{port}/viewer/{sid}']").count() == 1  # via the proxy
+        assert sockets == [f"ws://127.0.0.1:{port}/viewer/{sid}"]  # via the proxy, not viser's own port
+        # viser's own panel (connection, scene tree, dev settings) starts folded away
+        assert not page.get_by_role("button", name="Reset View").is_visible()
         canvas = page.locator("canvas").first
 
         def settled_shot(name):

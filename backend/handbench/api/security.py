@@ -150,7 +150,8 @@ class Guard:
                     return
                 state["started"] = True
                 message = dict(message)
-                message["headers"] = _with_security_headers(message.get("headers", []), csp)
+                message["headers"] = _with_security_headers(message.get("headers", []), csp,
+                                                            revalidated_page=message.get("status") == 304 and _is_page(path))
             elif state["over"]:
                 return
             await send(message)
@@ -195,9 +196,17 @@ def _csp_for(path: str) -> str:
     return _CSP_DASHBOARD
 
 
-def _with_security_headers(raw: list, csp: str) -> list:
+def _is_page(path: str) -> bool:
+    """A path the static files answer with an HTML page (the dashboard, the viewer's page)."""
+    return path.endswith("/") or path.endswith(".html")
+
+
+def _with_security_headers(raw: list, csp: str, *, revalidated_page: bool = False) -> list:
+    """``revalidated_page``: a 304 for an HTML page.  It carries no Content-Type, but the browser
+    merges its headers into the cached page's, so it must carry the page's CSP (else a reload
+    keeps the page and refuses its scripts)."""
     have = {k.lower() for k, _ in raw}
-    ctype = next((v for k, v in raw if k.lower() == b"content-type"), b"")
+    ctype = next((v for k, v in raw if k.lower() == b"content-type"), b"text/html" if revalidated_page else b"")
     out = list(raw)
     extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer"),
              (b"cross-origin-resource-policy", b"same-origin")]

@@ -23,6 +23,7 @@ HAND_NAMES = (*registry(), "optical")  # every registered filter's hand and the 
 _LABELS = labels()
 # hand frame (x dorsal, y distal, z radial) → viser's world (z up): palm down, fingers along +x
 _HAND_TO_WORLD = np.array([0.5, -0.5, -0.5, -0.5])  # wxyz: x_h → z, y_h → x, z_h → y
+_FOV = np.radians(50.0)  # the camera's vertical field of view (viser's default is 75°: more distortion)
 
 
 def _rgb(hex_colour: str) -> tuple[int, int, int]:
@@ -58,10 +59,9 @@ class HandScene:
         self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.server.gui.configure_theme(control_width="small", show_logo=False,
                                         show_share_button=False)
-        hl = model.hand_length_m
-        self.server.initial_camera.position = (-1.2 * hl, -2.6 * hl, 2.6 * hl)  # oblique, from the wrist side
-        self.server.initial_camera.look_at = (0.5 * hl, 0.0, 0.0)
-        self.server.scene.add_grid("/grid", width=0.8, height=0.8, cell_size=0.02, position=(0.1, 0.0, -0.04),
+        self.server.gui.main_panel.minimize()  # viser's own panel (connection, scene tree) folded away
+        self._frame_camera(1)
+        self.server.scene.add_grid("/grid", width=1.4, height=0.8, cell_size=0.02, position=(0.1, 0.0, -0.04),
                                   shadow_opacity=0.0)
 
     # ---- scene content ----------------------------------------------------------------------
@@ -104,11 +104,35 @@ class HandScene:
         return [n for n in HAND_NAMES if n in self._tracks]
 
     def _place(self) -> None:
+        overlay = self.layout == "overlay"
         for i, name in enumerate(self._shown()):
             mesh, label = self._handles[name]
             mesh.position = self._offset(i)
-            label.position = self._offset(i) + np.array([0.0, 0.0, 0.06])
-            label.visible = self.layout == "side_by_side"
+            label.position = self._offset(i) + np.array([1.2 * self.model.hand_length_m, 0.0, 0.02])  # past the fingertips
+            label.visible = not overlay
+            # overlaid: the optical reference a faint ghost, the IMU hands see-through enough to
+            # show where they part from it and from each other
+            mesh.opacity = (0.3 if overlay else 0.45) if name == "optical" else (0.75 if overlay else None)
+        self._frame_camera(1 if overlay else len(self._shown()))
+
+    def _frame_camera(self, n: int) -> None:
+        """Frame ``n`` hands side by side (one when overlaid): obliquely from the wrist side and
+        above, far enough that the row fits the view's width (a 50° vertical field of view at the
+        dashboard's ≈ 16:9 view) — for new and for connected clients."""
+        hl = self.model.hand_length_m
+        spacing = 1.1 * hl
+        half_width = 0.5 * (n - 1) * spacing + 0.7 * hl  # across the row, a hand's spread included
+        half_fov_h = np.arctan(np.tan(0.5 * _FOV) * 1.7)
+        dist = max(1.3 * hl, 1.1 * half_width / np.tan(half_fov_h))
+        look = np.array([0.45 * hl, 0.0, 0.0])  # mid palm to fingertips
+        direction = np.array([-0.45, 0.0, 0.89]) / np.hypot(0.45, 0.89)
+        pos = look + dist * direction
+        self.server.initial_camera.fov = _FOV
+        self.server.initial_camera.look_at = tuple(look)
+        self.server.initial_camera.position = tuple(pos)
+        for client in self.server.get_clients().values():
+            client.camera.look_at = tuple(look)
+            client.camera.position = tuple(pos)
 
     def _rebuild(self) -> None:
         """Make the scene show the hands of ``_tracks``.  A hand made once is kept and hidden when
@@ -125,13 +149,11 @@ class HandScene:
             if name in self._handles:
                 self._handles[name][0].visible = True
                 continue
-            overlay_ref = name == "optical"
             mesh = self.server.scene.add_mesh_skinned(
                 f"/hands/{name}", m.vertices, m.faces, bone_wxyzs=m.bind_wxyz, bone_positions=m.bind_position,
-                skin_weights=m.skin_weights, color=_rgb(COLORS[name]),
-                opacity=0.45 if overlay_ref else None, wxyz=_HAND_TO_WORLD,
+                skin_weights=m.skin_weights, color=_rgb(COLORS[name]), wxyz=_HAND_TO_WORLD,
                 cast_shadow=False, receive_shadow=False)
-            label = self.server.scene.add_label(f"/labels/{name}", _LABELS[name])
+            label = self.server.scene.add_label(f"/labels/{name}", _LABELS[name], anchor="bottom-center")
             self._handles[name] = (mesh, label)
         self._place()
 

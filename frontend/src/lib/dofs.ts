@@ -13,12 +13,6 @@ export function dofLabel(dof: string): string {
   return `${finger} ${joint} ${MOTION[motion ?? "flex"] ?? motion}`;
 }
 
-/** "I_MCP_flex" → "MCP flexion" (inside its finger's group). */
-export function jointLabel(dof: string): string {
-  const label = dofLabel(dof);
-  return label === dof ? dof : label.split(" ").slice(1).join(" ");
-}
-
 /** The picker's value for a whole finger. */
 export const fingerValue = (f: string) => `finger:${f}`;
 
@@ -40,7 +34,7 @@ export function dofGroups(dofs: string[]): { finger: string; label: string; opti
       finger: f,
       label: FINGERS[f],
       options: [{ value: fingerValue(f), label: `${FINGERS[f]}: whole finger (${mine.length} DoFs)` },
-        ...mine.map((d) => ({ value: d, label: jointLabel(d) }))],
+        ...mine.map((d) => ({ value: d, label: dofLabel(d) }))],
     };
   });
   const other = dofs.filter((d) => !FINGERS[d.split("_")[0]]);

@@ -40,7 +40,7 @@ describe("gain sliders", () => {
 
 describe("the gains on screen against a run's", () => {
   const zeta: GainSpec = { ...beta, name: "zeta", label: "ζ", default: 0.02 };
-  const alpha: GainSpec = { ...beta, name: "alpha", label: "α", unit: "", default: 0.85 };
+  const alpha: GainSpec = { ...beta, name: "alpha", label: "α (weight of the gyro prediction)", unit: "", default: 0.85 };
   const filters = [{ name: "madgwick", label: "Madgwick", gains: [beta, zeta] }, { name: "gncf", label: "GN+CF", gains: [alpha] }];
   it("compares value by value, defaults filled in", () => {
     expect(sameGains(filters, { madgwick: { beta: 0.041, zeta: 0.02 } }, {})).toBe(true);

@@ -60,7 +60,8 @@ export function gainsSummary(filters: { name: string; label: string; gains: Gain
   screen: Record<string, Record<string, number>>): string {
   const parts = filters.flatMap((f) => {
     const o = overrides(f.gains, screen[f.name] ?? {});
-    const said = f.gains.filter((g) => g.name in o).map((g) => `${g.label} ${o[g.name]}${g.unit ? " " + g.unit : ""}`);
+    const short = (label: string) => label.replace(/ \(.*\)$/, ""); // "β (gradient-descent gain)" → "β"
+    const said = f.gains.filter((g) => g.name in o).map((g) => `${short(g.label)} ${o[g.name]}${g.unit ? " " + g.unit : ""}`);
     return said.length ? [`${f.label}: ${said.join(", ")}`] : [];
   });
   return parts.length ? parts.join("; ") + " (others at the paper's gains)" : "the paper's gains";

@@ -65,6 +65,16 @@ describe("one filter's plot", () => {
     expect(d[1].opacity).toBe(0.3);
     expect((fig.layout as Record<string, { range: number[] }>).yaxis.range).toEqual([-20, 100]);
   });
+  it("has no error row where VICON did not record", () => {
+    const noVicon = series([[10, 20, 30, 40]], [], ["I_MCP_flex"], []);
+    const { fig, rmse } = traceFigure({ label: "EKF", color: "#00f", dofs: ["I_MCP_flex"], shown: noVicon });
+    const l = fig.layout as Record<string, { domain?: number[]; anchor?: string } | undefined>;
+    expect((fig.data as { yaxis: string }[]).map((t) => t.yaxis)).toEqual(["y"]);
+    expect(l.yaxis2).toBeUndefined();
+    expect(l.yaxis!.domain).toEqual([0, 1]);
+    expect(l.xaxis!.anchor).toBe("y");
+    expect(rmse[0]).toBeNaN();
+  });
   it("shows a whole finger as one row per DoF above one error row; a DoF VICON did not see has no error", () => {
     const { fig, rmse } = traceFigure({ label: "VQF", color: "#0a0", dofs: ["I_MCP_flex", "I_PIP"], shown,
       segments: [{ name: "grasp", label: "G3", trial: 2, start_s: 0.05, end_s: 0.1 }], gaps: [[0.1, 0.12]] });

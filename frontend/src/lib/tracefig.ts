@@ -76,9 +76,10 @@ export interface TraceFigureInput {
 /** The figure and each shown DoF's RMSE against VICON (NaN where VICON did not see it). */
 export function traceFigure(o: TraceFigureInput): { fig: Figure; rmse: number[] } {
   const n = o.dofs.length;
-  const errH = n === 1 ? 0.28 : 0.2; // the error row's share of the height
+  const measured = o.dofs.some((d) => o.shown.opticalDofs.includes(d)); // an error row only against VICON
+  const errH = measured ? (n === 1 ? 0.28 : 0.2) : 0; // the error row's share of the height
   const gap = 0.06;
-  const rowH = (1 - errH - gap * n) / Math.max(1, n);
+  const rowH = (1 - errH - gap * (measured ? n : n - 1)) / Math.max(1, n);
   const data: object[] = [];
   const layout: Record<string, unknown> = {};
   const rmse: number[] = [];
@@ -116,13 +117,15 @@ export function traceFigure(o: TraceFigureInput): { fig: Figure; rmse: number[] 
         line: { color: "#777", width: 1, dash: DASHES[i % DASHES.length] }, legendgroup: "error", showlegend: i === 0 });
     } else rmse.push(NaN);
   });
-  const [elo, ehi] = extent(errors);
-  const emax = niceCeil(Math.max(Math.abs(elo), Math.abs(ehi), 1e-9) || 1);
-  layout[axisKey(n)] = {
-    domain: [0, errH], anchor: "x", range: [-emax, emax], dtick: emax / 2, zeroline: true, zerolinecolor: "#444",
-    zerolinewidth: 1, title: { text: "error (°)", font: { size: 11 } },
-  };
-  layout.xaxis = { title: { text: "time (s)" }, anchor: axisRef(n), domain: [0, 1] };
+  if (measured) {
+    const [elo, ehi] = extent(errors);
+    const emax = niceCeil(Math.max(Math.abs(elo), Math.abs(ehi), 1e-9) || 1);
+    layout[axisKey(n)] = {
+      domain: [0, errH], anchor: "x", range: [-emax, emax], dtick: emax / 2, zeroline: true, zerolinecolor: "#444",
+      zerolinewidth: 1, title: { text: "error (°)", font: { size: 11 } },
+    };
+  }
+  layout.xaxis = { title: { text: "time (s)" }, anchor: axisRef(measured ? n : n - 1), domain: [0, 1] };
   const angleBottom = 1 - n * rowH - (n - 1) * gap;
   const shapes: object[] = (o.gaps ?? []).map(([x0, x1]) => ({
     type: "rect", xref: "x", yref: "paper", x0, x1, y0: 0, y1: 1, fillcolor: "#f4b400", opacity: 0.25, line: { width: 0 },

@@ -416,7 +416,7 @@ const TracePanel = memo(function TracePanel({ algorithm, dofs, shown, base, yRan
       <Plot fig={drawn.fig} testId={`trace-${algorithm}`} cursor={cursor} height={dofs.length > 1 ? 170 + 110 * dofs.length : 280} />
       <p className="num">
         <span data-testid={`dof-rmse-${algorithm}`}>
-          {dofs.length === 1 ? `RMSE ${fmt(drawn.rmse[0])}°` : `RMSE ${rmse.length ? rmse.map((r) => fmt(r)).join(" / ") : "–"}°`}
+          {!rmse.length ? "no VICON for this joint here" : dofs.length === 1 ? `RMSE ${fmt(drawn.rmse[0])}°` : `RMSE ${drawn.rmse.map((r) => fmt(r)).join(" / ")}°`}
         </span>
         {headline.label && <> · <span data-testid={`rec-error-${algorithm}`}>{headline.label} {fmt(headline.value)}°</span></>}
       </p>
