@@ -87,9 +87,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                        max_upload_bytes=settings.max_upload_mb * 1024 * 1024, max_body_bytes=settings.max_body_kb * 1024)
     dist = settings.frontend_dir or FRONTEND_DIST
     if (dist / "index.html").is_file():  # the dashboard, after every API route
-        from fastapi.staticfiles import StaticFiles
+        from handbench.api.static import DashboardFiles
 
-        app.mount("/", StaticFiles(directory=dist, html=True), name="dashboard")
+        app.mount("/", DashboardFiles(directory=dist, html=True), name="dashboard")
     sample = settings.sample_dir or SAMPLE_SESSION
     if settings.import_sample and not app.state.store.sessions() and sample.is_dir():
         # first start: the sample session, processed in the background, so the dashboard works at once
