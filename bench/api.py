@@ -94,7 +94,7 @@ def main() -> None:
         base = f"http://127.0.0.1:{port}"
         with httpx.Client(base_url=base, timeout=120) as c:
             t0 = time.perf_counter()
-            sid = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")}).json()["id"]
+            sid = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")}).json()["id"]
             rid = c.post(f"/api/sessions/{sid}/runs", json={}).json()["id"]
             while c.get(f"/api/runs/{rid}").json()["status"] not in ("done", "failed", "cancelled"):
                 time.sleep(0.1)
@@ -102,7 +102,7 @@ def main() -> None:
             status = c.get(f"/api/runs/{rid}").json()["status"]
             print(f"upload + full processing of the sample session: {t_sample:.2f} s ({status})   "
                   f"target < 15 s: {'met' if t_sample < 15 and status == 'done' else 'NOT met'}")
-            sid_full = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(root), "application/zip")}).json()["id"]
+            sid_full = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(root), "application/zip")}).json()["id"]
             rec = "repeatability_flat"
             dur = next(r["duration_s"] for r in c.get(f"/api/sessions/{sid_full}").json()["recordings"] if r["id"] == rec)
             c.post(f"/api/sessions/{sid_full}/retune", json={"filter": "madgwick", "params": {"beta": 0.05}, "recording": rec})

@@ -70,7 +70,7 @@ def main() -> int:
         small = make_session(Path(tmp) / "S")
         app = create_app(Settings(data_dir=Path(tmp) / "data", import_sample=False))
         with TestClient(app, base_url="http://localhost", raise_server_exceptions=False) as c:
-            assert c.post("/api/sessions", files={"file": ("s.zip", zip_dir(small), "application/zip")}).status_code == 201
+            assert c.post("/api/sessions?allow_duplicate=true", files={"file": ("s.zip", zip_dir(small), "application/zip")}).status_code == 201
             store = app.state.store
             before = {s["id"]: tree(store.session_dir(s["id"])) for s in store.sessions()}
             good = zip_dir(small)
@@ -80,7 +80,7 @@ def main() -> int:
             broken: list[str] = []
 
             def case(kind: str, data: bytes, what: str) -> None:
-                r = c.post("/api/sessions", files={"file": ("f.zip", data, "application/zip")})
+                r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("f.zip", data, "application/zip")})
                 statuses[kind][r.status_code] += 1
                 if r.status_code >= 500 or any(x in r.text for x in LEAKS):
                     broken.append(f"{kind} {what}: {r.status_code} {r.text[:200]}")

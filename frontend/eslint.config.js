@@ -18,5 +18,5 @@ export default tseslint.config(
       "react-hooks/exhaustive-deps": "error",
     },
   },
-  { files: ["*.config.{js,ts}"], languageOptions: { globals: globals.node } },
+  { files: ["*.config.{js,ts}", "scripts/**/*.mjs"], languageOptions: { globals: globals.node } },
 );

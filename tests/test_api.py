@@ -66,7 +66,7 @@ def test_first_start_imports_the_sample(client):
 
 
 def test_upload_get_delete(client, sample_zip):
-    r = client.post("/api/sessions", files={"file": ("S01.zip", sample_zip, "application/zip")})
+    r = client.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", sample_zip, "application/zip")})
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     assert client.get(f"/api/sessions/{sid}").json()["hand_length_m"] > 0.1
@@ -75,21 +75,53 @@ def test_upload_get_delete(client, sample_zip):
     assert r.status_code == 404 and r.json() == {"code": "not_found", "message": f"no session {sid!r}", "field": "session_id"}
 
 
+def test_the_same_content_twice_is_offered_as_the_existing_session(client, sample_zip):
+    """The sample is stored on first start: uploading it again (as a .zip under another name, or as
+    a folder's files) is refused with 409 naming that session, and stores nothing; asked for, a copy
+    is stored.  Different content (another subject) is not a duplicate."""
+    from handbench.simulate.session import write_subject
+
+    first = next(s for s in client.get("/api/sessions").json() if s["name"] == "sample session")
+    before = len(client.get("/api/sessions").json())
+    r = client.post("/api/sessions", files={"file": ("renamed.zip", sample_zip, "application/zip")})
+    assert r.status_code == 409 and r.json()["code"] == "duplicate" and r.json()["session_id"] == first["id"]
+    assert r.json()["message"].startswith("This session is already stored: sample session, uploaded ")
+    folder = [("files", (f"S01/{p.relative_to(SAMPLE_SESSION).as_posix()}", p.read_bytes()))
+              for p in sorted(SAMPLE_SESSION.rglob("*")) if p.is_file() and p.name != "calibration.json"]
+    r = client.post("/api/sessions", files=folder)
+    assert r.status_code == 409 and r.json()["session_id"] == first["id"]
+    assert len(client.get("/api/sessions").json()) == before
+    copy = client.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", sample_zip, "application/zip")})
+    assert copy.status_code == 201 and copy.json()["id"] != first["id"] and copy.json()["name"] is None
+    # renamed: the name is the user's, the subject stays; a blank name is refused
+    r = client.patch(f"/api/sessions/{copy.json()['id']}", json={"name": "  S01, second visit "})
+    assert r.status_code == 200 and r.json()["name"] == "S01, second visit" and r.json()["subject"] == "S01"
+    assert client.patch(f"/api/sessions/{copy.json()['id']}", json={"name": "   "}).status_code == 422
+    assert client.patch("/api/sessions/nope", json={"name": "x"}).status_code == 404
+    assert client.delete(f"/api/sessions/{copy.json()['id']}").status_code == 204
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        other = write_subject(Path(tmp), 1, 3, "short")
+        r = client.post("/api/sessions", files={"file": ("S02.zip", zip_of(other), "application/zip")})
+        assert r.status_code == 201, r.text
+        assert client.delete(f"/api/sessions/{r.json()['id']}").status_code == 204
+
+
 def test_bad_uploads_are_4xx_and_lose_nothing(client, sample_zip, tmp_path):
     before = client.get("/api/sessions").json()
-    r = client.post("/api/sessions", files={"file": ("x.zip", b"not a zip", "application/zip")})
+    r = client.post("/api/sessions?allow_duplicate=true", files={"file": ("x.zip", b"not a zip", "application/zip")})
     assert r.status_code == 400 and r.json()["code"] == "not_a_zip"
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as z:
         z.writestr("../../evil.txt", "x")
         z.writestr("session.json", "{}")
-    r = client.post("/api/sessions", files={"file": ("evil.zip", buf.getvalue(), "application/zip")})
+    r = client.post("/api/sessions?allow_duplicate=true", files={"file": ("evil.zip", buf.getvalue(), "application/zip")})
     assert r.status_code == 422 and r.json()["message"] == "evil.zip: ../../evil.txt: unsafe entry: '..' in the path"
     # a session whose glove file is missing
     broken = tmp_path / "S01"
     shutil.copytree(SAMPLE_SESSION, broken)
     (broken / "glove" / "static_grasps.parquet").unlink()
-    r = client.post("/api/sessions", files={"file": ("b.zip", zip_of(broken), "application/zip")})
+    r = client.post("/api/sessions?allow_duplicate=true", files={"file": ("b.zip", zip_of(broken), "application/zip")})
     assert r.status_code == 422 and r.json()["code"] == "invalid_session"
     assert "glove/static_grasps.parquet: file: missing file" in r.json()["message"]
     r = client.post("/api/sessions")
@@ -222,14 +254,14 @@ def test_openapi_schema_is_committed_and_current():
 def test_upload_as_files_in_one_request(client):
     files = [("files", (f"S01/{p.relative_to(SAMPLE_SESSION).as_posix()}", p.read_bytes()))
              for p in sorted(SAMPLE_SESSION.rglob("*")) if p.is_file() and p.name != "calibration.json"]
-    r = client.post("/api/sessions", files=files)
+    r = client.post("/api/sessions?allow_duplicate=true", files=files)
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     assert client.get(f"/api/sessions/{sid}").json()["subject"] == "S01"
     client.delete(f"/api/sessions/{sid}")
-    r = client.post("/api/sessions", files=[("files", ("../session.json", b"{}"))])
+    r = client.post("/api/sessions?allow_duplicate=true", files=[("files", ("../session.json", b"{}"))])
     assert r.status_code == 422 and r.json()["code"] == "unsafe_path"
-    r = client.post("/api/sessions", files=[("files", ("glove/x.csv", b"t_s\n0\n"))])
+    r = client.post("/api/sessions?allow_duplicate=true", files=[("files", ("glove/x.csv", b"t_s\n0\n"))])
     assert r.status_code == 422 and "session.json" in r.json()["message"]
 
 

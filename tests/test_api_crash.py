@@ -131,5 +131,5 @@ def test_kill_mid_upload_and_mid_run_loses_nothing(server):
         time.sleep(0.2)
     assert st == "done"
     # a clean upload still works after all that
-    r = httpx.post(server.url("/api/sessions"), files={"file": ("S01.zip", body, "application/zip")}, timeout=120)
+    r = httpx.post(server.url("/api/sessions?allow_duplicate=true"), files={"file": ("S01.zip", body, "application/zip")}, timeout=120)
     assert r.status_code == 201, r.text

@@ -31,7 +31,7 @@ def setup(tmp_path_factory):
     paths = simulate_study(sim, 3, 33, "short", workers=2)
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data"), import_sample=False))
     with TestClient(app, base_url="http://localhost") as c:
-        ids = [c.post("/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
+        ids = [c.post("/api/sessions?allow_duplicate=true", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
                for p in paths]
         yield c, ids, paths
 
@@ -134,7 +134,7 @@ def test_a_study_survives_a_session_that_cannot_be_evaluated(setup, tmp_path):
 
     c, ids, paths = setup
     bad = broken_copy(paths[0], tmp_path / "S99")
-    r = c.post("/api/sessions", files={"file": ("S99.zip", zip_of(bad), "application/zip")})
+    r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S99.zip", zip_of(bad), "application/zip")})
     assert r.status_code == 201, r.text
     bad_id = r.json()["id"]
     r = c.post("/api/studies", json={"name": "four", "session_ids": [*ids, bad_id], "filters": ["madgwick", "gncf"]})

@@ -36,7 +36,7 @@ def served(tmp_path):
 
 def test_a_tune_request_whose_client_left_is_not_computed(served):
     app, base = served
-    sid = httpx.post(f"{base}/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")},
+    sid = httpx.post(f"{base}/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")},
                      timeout=120).json()["id"]
     rec = "circular_pointing"
     url = f"{base}/api/sessions/{sid}/retune"

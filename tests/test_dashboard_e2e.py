@@ -130,8 +130,15 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.wait_for_function("() => document.querySelector('[data-testid=upload-error]')?.innerText.includes('notes.txt')")
     assert "is not a .zip file or a session folder" in page.get_by_test_id("upload-error").inner_text()
 
-    # the sample session's folder through the page (a browser prefixes each path with the folder's name)
+    # the sample session's folder through the page (a browser prefixes each path with the folder's name):
+    # the same content as the stored sample, so it is offered as the existing one; a copy on request
     page.locator("[data-testid=dir-input]").set_input_files(str(SAMPLE_SESSION))
+    page.get_by_test_id("duplicate").wait_for(timeout=60000)
+    assert "This session is already stored: sample session" in page.get_by_test_id("upload-error").inner_text()
+    assert page.locator("[data-testid=sessions] tbody tr").count() == 1
+    sample_id = page.get_by_test_id("open-sample").get_attribute("href").rsplit("/", 1)[1]
+    assert page.get_by_role("link", name="Open the existing one").get_attribute("href") == f"#/session/{sample_id}"
+    page.get_by_role("button", name="Upload it again as a copy").click()
     page.get_by_test_id("upload-done").wait_for(timeout=180000)
     assert page.locator("[data-testid=sessions] tbody tr").count() == 2
 
@@ -139,10 +146,17 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     z = tmp_path / "S01.zip"
     z.write_bytes(zip_of(SAMPLE_SESSION))
     page.locator("[data-testid=zip-input]").set_input_files(str(z))
+    page.get_by_role("button", name="Upload it again as a copy").click(timeout=60000)
     page.get_by_test_id("run-progress").wait_for(timeout=30000)
     page.wait_for_function("() => document.querySelectorAll('[data-testid=sessions] tbody tr').length === 3",
                            timeout=180000)
     page.get_by_test_id("upload-done").wait_for()
+    # a session renamed in place keeps its subject
+    new_row = page.locator("[data-testid=sessions] tbody tr").nth(2)
+    new_row.get_by_role("button", name="Rename").click()
+    new_row.get_by_role("textbox").fill("S01 second visit")
+    new_row.get_by_role("textbox").press("Enter")
+    page.get_by_role("link", name="S01 second visit").wait_for()
     page.screenshot(path=str(ARTIFACTS / "sessions.png"), full_page=True)
 
     # the dashboard of the new session
@@ -291,7 +305,7 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     paths = simulate_study(tmp_path / "sim", 3, 41, "short", workers=2)
     ids = []
     for p in paths:
-        r = httpx.post(f"{service}/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")},
+        r = httpx.post(f"{service}/api/sessions?allow_duplicate=true", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")},
                        timeout=120)
         assert r.status_code == 201, r.text
         ids.append(r.json()["id"])
@@ -304,11 +318,18 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     page.get_by_role("link", name="Study").click()
     for sid in ids:
         page.locator("label.check", has_text=sid).locator("input").check()
+    page.get_by_test_id("study-include-vqf").check()  # VQF, beyond the paper, in the statistics too
     page.get_by_role("button", name="Create study (3 chosen)").click()
     page.get_by_test_id("study-table").wait_for(timeout=240_000)
     study = httpx.get(f"{service}/api/studies").json()[-1]
+    assert study["params"]["filters"] == ["ekf", "gncf", "madgwick", "vqf"]
     stats = httpx.get(f"{service}/api/studies/{study['id']}/statistics").json()
-    assert stats["subjects"] == ["S01", "S02", "S03"]
+    assert stats["subjects"] == ["S01", "S02", "S03"] and stats["algorithms"] == ["ekf", "gncf", "madgwick", "vqf"]
+    # the study's figures, as the API gives them (bars per algorithm: VQF's among them)
+    page.get_by_test_id("study-figures").wait_for()
+    assert sorted(stats["figures"]) and page.locator("[data-testid=study-figures] .plot").count() == len(stats["figures"])
+    bars = page.evaluate("() => document.querySelector('[data-testid=study-fig-pointing_rmse]').data.map(t => t.name)")
+    assert bars == ["EKF", "GN+CF", "Madgwick", "VQF (beyond the paper)"], bars
     rows = page.get_by_test_id("study-table").locator("tbody tr")
     assert rows.count() == len(stats["table_ii"])
     for i, r in enumerate(stats["table_ii"]):  # the page shows the API's mean ± SD, row by row
@@ -329,5 +350,13 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     for v in (m["paper"]["error_deg"], m["in_sample"]["error_deg"], m["cv"]["error_deg"]):
         assert f"{v:.2f}" in row
     assert m["cv"]["error_deg"] >= m["in_sample"]["error_deg"] - 1e-12
+    assert page.get_by_test_id("optimise-warning-madgwick").inner_text() == " ".join(m["warnings"])
     page.screenshot(path=str(ARTIFACTS / "optimise.png"), full_page=True)
+
+    # a study can be deleted (its sessions stay)
+    page.once("dialog", lambda d: d.accept())
+    page.get_by_test_id(f"delete-study-{study['id']}").click()
+    page.wait_for_function("(id) => !document.querySelector(`[data-testid=delete-study-${id}]`)", arg=study["id"])
+    assert httpx.get(f"{service}/api/studies/{study['id']}").status_code == 404
+    assert {s["id"] for s in httpx.get(f"{service}/api/sessions").json()} >= set(ids)
     assert errors == []

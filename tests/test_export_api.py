@@ -20,7 +20,7 @@ from handbench.api.settings import Settings
 def api(tmp_path_factory):
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data"), import_sample=False))
     with TestClient(app, base_url="http://localhost") as c:
-        r = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
+        r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
         assert r.status_code == 201, r.text
         yield c, app, r.json()["id"]
 

@@ -81,7 +81,7 @@ def test_twenty_kills_at_random_points_lose_nothing(tmp_path, subjects):
     c = httpx.Client(base_url=srv.url(""), timeout=120)
     try:
         sample_id = c.get("/api/sessions").json()[0]["id"]
-        ids = [c.post("/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
+        ids = [c.post("/api/sessions?allow_duplicate=true", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
                for p in subjects]
         study = {"name": "kill", "session_ids": ids, "filters": ["madgwick", "gncf"]}
         stid = c.post("/api/studies", json=study).json()["id"]
@@ -106,7 +106,7 @@ def test_twenty_kills_at_random_points_lose_nothing(tmp_path, subjects):
                            json={"filters": ["madgwick"], "grids": {"madgwick": {"beta": [0.02, 0.04, 0.08, 0.16]}}})
                 assert r.status_code in (202, 409), r.text
             elif action == "delete during a run":
-                victim = c.post("/api/sessions", files={"file": ("v.zip", zip_of(subjects[0]), "application/zip")})
+                victim = c.post("/api/sessions?allow_duplicate=true", files={"file": ("v.zip", zip_of(subjects[0]), "application/zip")})
                 if victim.status_code == 201:
                     vid = victim.json()["id"]
                     before = stored_state(data, c)
@@ -169,7 +169,7 @@ def test_a_full_disk_during_an_upload_is_a_clear_error_and_leaves_nothing_half_w
         sid = c.get("/api/sessions").json()[0]["id"]  # the sample, imported on first start
         before = stored_state(data, c)
         big = zip_of(SAMPLE_SESSION)
-        r = c.post("/api/sessions", files={"file": ("S01.zip", big + b"\0" * (8 * 1024**2), "application/zip")})
+        r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", big + b"\0" * (8 * 1024**2), "application/zip")})
         assert r.status_code == 507 and r.json()["code"] == "disk_full", r.text
         assert "disk is full" in r.json()["message"] and str(data) not in r.text
         assert stored_state(data, c) == before and not any((data / "tmp").iterdir())
@@ -194,7 +194,7 @@ def test_tuning_a_session_while_it_is_deleted_answers_404_not_500(tmp_path):
     srv = Server(tmp_path / "data").start()
     try:
         with httpx.Client(base_url=srv.url(""), timeout=120) as c:
-            r = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
+            r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
             sid = r.json()["id"]
             body = {"filter": "madgwick", "params": {"beta": 0.05}, "recording": "circular_pointing"}
             assert c.post(f"/api/sessions/{sid}/retune", json=body).status_code == 200  # warm: calibrated, compiled

@@ -46,7 +46,7 @@ def small(tmp_path_factory) -> Path:
 def service(tmp_path_factory, small):
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data"), import_sample=False))
     with TestClient(app, base_url="http://localhost", raise_server_exceptions=False) as c:
-        r = c.post("/api/sessions", files={"file": ("small.zip", zip_dir(small), "application/zip")})
+        r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("small.zip", zip_dir(small), "application/zip")})
         assert r.status_code == 201, r.text
         yield c
 
@@ -74,7 +74,7 @@ def assert_clean_4xx(r, *codes):
 
 
 def upload(client, data: bytes, name="s.zip"):
-    return client.post("/api/sessions", files={"file": (name, data, "application/zip")})
+    return client.post("/api/sessions?allow_duplicate=true", files={"file": (name, data, "application/zip")})
 
 
 def remove_uploaded(client, r):

@@ -59,7 +59,7 @@ def test_the_service_shows_the_gaps(sessions, tmp_path):
                 z.write(p, f"S/{p.relative_to(lossy)}")
     app = create_app(Settings(data_dir=tmp_path / "data", import_sample=False))
     with TestClient(app, base_url="http://localhost") as c:
-        r = c.post("/api/sessions", files={"file": ("lossy.zip", buf.getvalue(), "application/zip")})
+        r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("lossy.zip", buf.getvalue(), "application/zip")})
         assert r.status_code == 201, r.text
         rec = next(x for x in r.json()["recordings"] if x["id"] == "circular_pointing")
         assert rec["missing_samples"] == dropped and len(rec["gaps"]) == min(50, runs)

@@ -46,7 +46,7 @@ def test_ten_tuners_with_uploads_deletes_and_a_study(tmp_path, subjects):
             sample = c.get("/api/sessions").json()[0]["id"]
             first = c.get(f"/api/sessions/{sample}/runs").json()[0]["id"]  # the sample, processed on start
             assert wait_status(c, f"/api/runs/{first}") == "done"
-            ids = [c.post("/api/sessions", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
+            ids = [c.post("/api/sessions?allow_duplicate=true", files={"file": (f"{p.name}.zip", zip_of(p), "application/zip")}).json()["id"]
                    for p in subjects]
         churn_zip = zip_of(subjects[0])
 
@@ -68,7 +68,7 @@ def test_ten_tuners_with_uploads_deletes_and_a_study(tmp_path, subjects):
         def churn():
             with httpx.Client(base_url=srv.url(""), timeout=120) as c:
                 while not stop.is_set():
-                    r = c.post("/api/sessions", files={"file": ("churn.zip", churn_zip, "application/zip")})
+                    r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("churn.zip", churn_zip, "application/zip")})
                     if r.status_code != 201:
                         errors.append(f"upload {r.status_code}: {r.text[:200]}")
                         continue

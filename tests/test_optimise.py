@@ -164,3 +164,27 @@ def test_study_optimisation_reruns_the_comparison_and_the_cli(studies, executor,
     assert "--grid expects" in capsys.readouterr().err
     assert main(["tune", str(studies / "high"), "--filters", "gncf", "--grid", "gncf.gamma=1,2"]) == 2
     assert "has no gain" in capsys.readouterr().err
+
+
+def test_an_optimum_on_the_grids_edge_is_warned_about():
+    """The in-sample optimum at the lowest or highest value searched of a gain: one warning naming
+    the gain and the bound; inside the grid, none (also on the figure)."""
+    from handbench.optimise import edge_warnings
+    from handbench.viz.tuning import tuning_figures
+
+    def result(beta, zeta):
+        return {"grid": {"beta": [0.01, 0.041, 0.1], "zeta": [0.0, 0.02, 0.05]}, "in_sample": {"params": {"beta": beta, "zeta": zeta}}}
+
+    assert edge_warnings(result(0.041, 0.02)) == []
+    w = edge_warnings(result(0.1, 0.0))
+    assert w == ["The optimum of beta is the highest value searched (0.1): the best gain may lie beyond the grid; widen it there.",
+                 "The optimum of zeta is the lowest value searched (0): the best gain may lie beyond the grid; widen it there."]
+    assert edge_warnings({"grid": {"alpha": [0.85]}, "in_sample": {"params": {"alpha": 0.85}}}) == []  # nothing searched
+    # on the figure of a one-gain curve
+    r = {"filters": {"gncf": {"gains": ["alpha"], "grid": {"alpha": [0.5, 0.85, 0.99]}, "points": [{"alpha": a} for a in (0.5, 0.85, 0.99)],
+                              "n_grid_points": 3, "errors_deg": [[3.0, 2.0, 1.0], [3.1, 2.1, 1.1]], "subjects": ["S1", "S2"],
+                              "objective": "static_dof", "paper": {"params": {"alpha": 0.85}, "error_deg": 2.05},
+                              "in_sample": {"params": {"alpha": 0.99}, "error_deg": 1.05}}}}
+    fig = tuning_figures(r)["surface-gncf"]
+    assert "highest value searched (0.99)" in fig["layout"]["annotations"][0]["text"]
+    assert fig["layout"]["xaxis"]["title"]["text"].startswith("α")  # the registry's label, with its unit if any

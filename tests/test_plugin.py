@@ -34,7 +34,7 @@ app = create_app(Settings(data_dir=sys.argv[3], import_sample=False))
 with TestClient(app, base_url="http://localhost") as c:
     out["filters"] = c.get("/api/filters").json()
     with open(sys.argv[4], "rb") as f:
-        sid = c.post("/api/sessions", files={"file": ("S01.zip", f.read(), "application/zip")}).json()["id"]
+        sid = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", f.read(), "application/zip")}).json()["id"]
     run = c.post(f"/api/sessions/{sid}/runs", json={"filters": ["madgwick", "mahony"]}).json()
     t0 = time.time()
     while c.get(f"/api/runs/{run['id']}").json()["status"] not in ("done", "failed") and time.time() - t0 < 300:

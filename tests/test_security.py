@@ -46,14 +46,14 @@ def client(tmp_path_factory):
 @pytest.fixture(scope="module")
 def stored(client):
     """The sample uploaded once; its folder's path on the server's disk (what an attacker aims at)."""
-    r = client.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
+    r = client.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")})
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     return sid, client.app.state.store.session_dir(sid)
 
 
 def upload(client, data: bytes, name="s.zip", **kw):
-    return client.post("/api/sessions", files={"file": (name, data, "application/zip")}, **kw)
+    return client.post("/api/sessions?allow_duplicate=true", files={"file": (name, data, "application/zip")}, **kw)
 
 
 # ---- the manifest's paths --------------------------------------------------------------------
@@ -88,11 +88,11 @@ def test_a_folder_upload_cannot_name_files_outside_either(client, stored):
     sid, folder = stored
     man = sample_manifest()
     man["recordings"][0]["glove"] = str(folder / man["recordings"][0]["glove"])
-    r = client.post("/api/sessions", files=[("files", ("session.json", json.dumps(man).encode(), "application/json"))])
+    r = client.post("/api/sessions?allow_duplicate=true", files=[("files", ("session.json", json.dumps(man).encode(), "application/json"))])
     assert r.status_code == 422 and "must be a relative path inside the session folder" in r.json()["message"]
     for bad, why in (("../x/session.json", "'..' in the path"), ("/etc/session.json", "an absolute path"),
                      ("x" * 300, "a name part longer than 200 bytes"), ("a/b/" * 10 + "c", "more than 8 folders deep")):
-        r = client.post("/api/sessions", files=[("files", (bad, b"{}", "application/json"))])
+        r = client.post("/api/sessions?allow_duplicate=true", files=[("files", (bad, b"{}", "application/json"))])
         assert r.status_code == 422 and r.json()["code"] == "unsafe_path" and why in r.json()["message"], r.text
     # a NUL byte in a multipart file name (httpx would escape it: the body is written by hand)
     body = (b'--b\r\nContent-Disposition: form-data; name="files"; filename="se\x00ssion.json"\r\n'
@@ -101,7 +101,7 @@ def test_a_folder_upload_cannot_name_files_outside_either(client, stored):
     assert r.status_code == 422 and r.json()["code"] == "unsafe_path", r.text
     # a file and a folder of the same name, and a name twice
     for names in (("session.json", "glove", "glove/a.csv"), ("session.json", "session.json")):
-        r = client.post("/api/sessions", files=[("files", (n, b"{}", "application/json")) for n in names])
+        r = client.post("/api/sessions?allow_duplicate=true", files=[("files", (n, b"{}", "application/json")) for n in names])
         assert r.status_code == 422 and r.json()["code"] == "unsafe_path", r.text
 
 
@@ -300,7 +300,7 @@ def test_a_chunked_body_is_cut_off_at_the_limit_and_the_client_reads_the_413(ser
 
 def test_an_upload_over_the_limit_with_its_length_is_answered_413_to_httpx(server):
     # httpx sends the whole body before it reads: the server half-closes and drains, so the answer arrives
-    r = httpx.post(f"http://127.0.0.1:{server}/api/sessions", files={"file": ("big.zip", b"\0" * (3 * 1024**2))},
+    r = httpx.post(f"http://127.0.0.1:{server}/api/sessions?allow_duplicate=true", files={"file": ("big.zip", b"\0" * (3 * 1024**2))},
                    timeout=60)
     assert r.status_code == 413 and r.json()["code"] == "too_large"
 

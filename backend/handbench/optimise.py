@@ -30,7 +30,7 @@ import numpy as np
 from handbench.filters import make_params
 from handbench.filters.registry import registry, spec
 
-__all__ = ["OBJECTIVES", "GRIDS", "log_gains", "objective_names", "sweep", "select_gains", "optimise_filter",
+__all__ = ["OBJECTIVES", "GRIDS", "log_gains", "objective_names", "sweep", "select_gains", "optimise_filter", "edge_warnings",
            "optimise_study"]
 
 OBJECTIVES = ("static_dof", "pointing_rmse", "mix")
@@ -165,6 +165,22 @@ def optimise_filter(sessions, filter_name: str, *, objective: str = "static_dof"
         "per_subject_optimum": [{"subject": names[s], "params": points[own[s]], "error_deg": float(E[s, own[s]])}
                                 for s in range(n)],
     }
+
+
+def edge_warnings(result: dict) -> list[str]:
+    """Where the in-sample optimum of an :func:`optimise_filter` result lies on the edge of the
+    searched grid (its lowest or highest value of a gain): the true optimum may lie beyond it, so
+    the grid should be widened there.  One sentence per such gain; none when it lies inside."""
+    out = []
+    best = result["in_sample"]["params"]
+    for k, values in result["grid"].items():
+        lo, hi = min(values), max(values)
+        v = float(best[k])
+        if len(values) > 1 and (v <= lo or v >= hi):
+            side, bound = ("lowest", lo) if v <= lo else ("highest", hi)
+            out.append(f"The optimum of {k} is the {side} value searched ({bound:g}): the best gain may lie "
+                       f"beyond the grid; widen it there.")
+    return out
 
 
 def select_gains(points: list[dict], evaluate: Callable[[list[dict], str], np.ndarray], grid: dict, paper: dict, *,

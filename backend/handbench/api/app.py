@@ -24,6 +24,7 @@ from handbench.api.viewers import Viewers
 __all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
 
 SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulated" / "S01"
+SAMPLE_NAME = "sample session"  # the name the bundled sample is stored under on first start
 FRONTEND_DIST = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
 
@@ -96,6 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         from handbench.api.models import RunRequest
 
         sid = sessions.import_session(app.state.store, sample)
+        app.state.store.update_session(sid, name=SAMPLE_NAME)  # the first page's "open the sample session"
         app.state.jobs.start(sid, RunRequest().model_dump())
     return app
 

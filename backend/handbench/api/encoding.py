@@ -37,3 +37,19 @@ def encode_traces(doc: dict) -> Traces:
         out.update(optical_dofs=doc["optical_dofs"], optical_deg=encode_array(np.asarray(doc["optical_deg"]).T),
                    vicon_offset_s=doc["vicon_offset_s"], vicon_drift=doc["vicon_drift"])
     return Traces(**out)
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float (NaN, ±inf: JSON has none) as None, numpy scalars as
+    Python numbers — for figure dicts built with numpy (a missing subject's value is a gap)."""
+    import math
+
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):  # a numpy scalar
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

@@ -8,10 +8,10 @@ import uuid
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-__all__ = ["ApiError", "ErrorBody", "error_responses", "install_error_handlers"]
+__all__ = ["ApiError", "ErrorBody", "DuplicateBody", "error_responses", "install_error_handlers"]
 
 log = logging.getLogger("handbench.api")
 
@@ -22,20 +22,27 @@ class ErrorBody(BaseModel):
     field: str | None = None
 
 
+class DuplicateBody(ErrorBody):
+    """An upload refused as a duplicate (409, code ``duplicate``): the stored session it equals."""
+    session_id: str = Field(description="the stored session with the same content")
+
+
 def error_responses(*codes: int) -> dict:
     """OpenAPI ``responses`` documenting the error body for these status codes."""
     return {c: {"model": ErrorBody} for c in codes}
 
 
 class ApiError(Exception):
-    def __init__(self, status: int, code: str, message: str, field: str | None = None):
+    def __init__(self, status: int, code: str, message: str, field: str | None = None, *, extra: dict | None = None):
         self.status, self.code, self.message, self.field = status, code, message, field
+        self.extra = extra or {}  # more fields of a documented body (DuplicateBody's session_id)
 
 
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ApiError)
     async def _api(_: Request, e: ApiError):
-        return JSONResponse(status_code=e.status, content=ErrorBody(code=e.code, message=e.message, field=e.field).model_dump())
+        return JSONResponse(status_code=e.status, content={**ErrorBody(code=e.code, message=e.message, field=e.field).model_dump(),
+                                                                  **e.extra})
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, e: RequestValidationError):

@@ -39,10 +39,15 @@ class RecordingInfo(BaseModel):
 class SessionInfo(BaseModel):
     id: str
     subject: str
+    name: str | None = Field(None, description="the user's name for the session (PATCH); else show the subject")
     created: float
     hand_length_m: float
     sensors: list[str]
     recordings: list[RecordingInfo]
+
+
+class SessionUpdate(BaseModel):
+    name: str = Field(min_length=1, max_length=200, pattern=r"\S", description="a name of the user's for the session")
 
 
 #: the IMU joint-angle methods (handbench.kinematics.joints.METHODS)
@@ -348,6 +353,7 @@ class StudyStatistics(BaseModel):
     two_way: dict[Literal["static_dof", "static_pose"], TwoWay] = Field(
         default_factory=dict, description="DoF × algorithm and pose × algorithm (a study without static grasps: none)")
     two_way_table: list[TwoWayRow] = Field(default_factory=list, description="the two-way ANOVAs as the report prints them")
+    figures: dict[str, dict] = Field(default_factory=dict, description="the report's figures (plotly figure dicts: data, layout)")
     provenance: dict
 
 
@@ -379,6 +385,7 @@ class FilterOptimum(BaseModel):
     cv: dict
     per_subject_optimum: list[dict]
     n_points: int
+    warnings: list[str] = Field(default_factory=list, description="the optimum on the grid's edge, per gain")
 
 
 class OptimisationResult(BaseModel):

@@ -98,6 +98,17 @@ class Store:
             raise OSError(errno.ENOSPC, str(e)) from None
         return sid
 
+    def update_session(self, sid: str, **fields) -> None:
+        """Set fields of a session's summary (its user-given name)."""
+        with self._files:
+            rows = self._q("SELECT summary FROM sessions WHERE id=?", (sid,))
+            if rows:
+                self._q("UPDATE sessions SET summary=? WHERE id=?", (json.dumps({**json.loads(rows[0]["summary"]), **fields}), sid))
+
+    def session_with_content(self, content_hash: str) -> dict | None:
+        """The first stored session whose inputs hash to ``content_hash`` (handbench.provenance)."""
+        return next((s for s in self.sessions() if s.get("content_hash") == content_hash), None)
+
     def sessions(self) -> list[dict]:
         return [self._row_session(r) for r in self._q("SELECT * FROM sessions ORDER BY created")]
 

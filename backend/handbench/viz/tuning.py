@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from handbench.filters.registry import spec
-from handbench.optimise import log_gains
+from handbench.optimise import edge_warnings, log_gains
 from handbench.viz.report import COLORS, LABELS
 
 __all__ = ["tuning_figures"]
@@ -80,5 +80,11 @@ def tuning_figures(result: dict) -> dict[str, dict]:
             layout = {"title": {"text": title}, "xaxis": {"title": {"text": _axis(name, g)}, "automargin": True,
                                                           "type": "log" if g in log and min(x) > 0 else "linear"},
                       "yaxis": {"title": {"text": "error (°)"}}, "legend": {"orientation": "h", "y": -0.32, "yanchor": "top"}}
+        warn = edge_warnings(r)
+        if warn:  # said on the figure too (the report has no table beside it)
+            layout["annotations"] = [{"text": "⚠ " + "<br>⚠ ".join(warn), "xref": "paper", "yref": "paper", "x": 0,
+                                      "y": 1.0, "xanchor": "left", "yanchor": "bottom", "showarrow": False,
+                                      "align": "left", "font": {"size": 10, "color": "#b45309"}}]
+            layout["margin"] = {"t": 60 + 14 * len(warn)}
         figs[f"surface-{name}"] = {"data": data, "layout": layout}
     return figs

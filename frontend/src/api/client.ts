@@ -2,7 +2,10 @@
 // request code from openapi-fetch.  Uploads (which need progress) and server-sent events (which
 // need the Authorization header) go through the small helpers below, typed with the same schema.
 import createClient, { type Middleware } from "openapi-fetch";
+import { errorText } from "../lib/messages";
 import type { components, paths } from "./schema";
+
+export { errorText };
 
 export type Schemas = components["schemas"];
 export type SessionInfo = Schemas["SessionInfo"];
@@ -38,26 +41,25 @@ const auth: Middleware = {
 export const api = createClient<paths>({ baseUrl: window.location.origin });
 api.use(auth);
 
-/** The message of an API error body (`{code, message, field}`), or a fallback. */
-export function errorText(err: unknown, fallback = "request failed"): string {
-  if (err && typeof err === "object" && "message" in err) {
-    const e = err as { message: string; field?: string | null };
-    return e.field ? `${e.message} (${e.field})` : e.message;
+/** An upload refused because the same session is stored already (HTTP 409, code `duplicate`). */
+export class DuplicateSession extends Error {
+  constructor(message: string, readonly existingId: string) {
+    super(message);
   }
-  return fallback;
 }
 
 /** Upload a session (one .zip as `file`, or a folder's files as `files`) with upload progress. */
 export function uploadSession(
   parts: { zip?: File; files?: { file: File; path: string }[] },
   onProgress: (fraction: number) => void,
+  allowDuplicate = false,
 ): Promise<SessionInfo> {
   const form = new FormData();
   if (parts.zip) form.append("file", parts.zip, parts.zip.name);
   for (const f of parts.files ?? []) form.append("files", f.file, f.path);
   return new Promise((resolve, reject) => {
     const xhr = new XMLHttpRequest();
-    xhr.open("POST", "/api/sessions");
+    xhr.open("POST", allowDuplicate ? "/api/sessions?allow_duplicate=true" : "/api/sessions");
     for (const [k, v] of Object.entries(authHeaders())) xhr.setRequestHeader(k, v);
     xhr.upload.onprogress = (e) => e.lengthComputable && onProgress(e.loaded / e.total);
     xhr.onload = () => {
@@ -67,7 +69,9 @@ export function uploadSession(
       } catch {
         /* not JSON */
       }
+      const err = body as Schemas["DuplicateBody"] | ApiErrorBody | null;
       if (xhr.status === 201) resolve(body as SessionInfo);
+      else if (xhr.status === 409 && err?.code === "duplicate" && "session_id" in err) reject(new DuplicateSession(errorText(err), err.session_id));
       else reject(new Error(errorText(body, `upload failed (HTTP ${xhr.status})`)));
     };
     xhr.onerror = () => reject(new Error("upload failed: the service is not reachable"));

@@ -319,7 +319,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   return (
     <main className="dashboard">
       <header className="bar">
-        <h1>Session {session.subject}</h1>
+        <h1>Session {session.name ?? session.subject}{session.name && session.name !== session.subject && <small className="muted"> ({session.subject})</small>}</h1>
         <label>Recording{" "}
           <select value={recording} onChange={(e) => setRecording(e.target.value)} data-testid="recording">
             {session.recordings.map((r) => <option key={r.id} value={r.id}>{r.id} ({r.kind}, {r.duration_s.toFixed(0)} s)</option>)}

@@ -84,7 +84,7 @@ export function Optimise({ study }: { study: StudyInfo }) {
       {result && (
         <>
           <table className="list" data-testid="optimise-table">
-            <thead><tr><th>Filter</th><th>paper error (°)</th><th>paper gains</th><th>tuned, in-sample (°)</th><th>tuned gains</th><th>cross-validated (°)</th><th>points</th></tr></thead>
+            <thead><tr><th>Filter</th><th>paper error (°)</th><th>paper gains</th><th>tuned, in-sample (°)</th><th>tuned gains</th><th>cross-validated (°)</th><th>points</th><th>note</th></tr></thead>
             <tbody>
               {ALGORITHMS.filter((a) => result.filters[a]).map((a) => {
                 const r = result.filters[a];
@@ -94,6 +94,7 @@ export function Optimise({ study }: { study: StudyInfo }) {
                     <td className="num">{fmt(r.paper.error_deg as number)}</td><td>{gains(r.paper.params as Record<string, unknown>)}</td>
                     <td className="num">{fmt(r.in_sample.error_deg as number)}</td><td>{gains(r.in_sample.params as Record<string, unknown>)}</td>
                     <td className="num">{fmt(r.cv.error_deg as number)}</td><td className="num">{r.n_points}</td>
+                    <td className="warning" data-testid={`optimise-warning-${a}`}>{(r.warnings ?? []).join(" ")}</td>
                   </tr>
                 );
               })}

@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useRef, useState } from "react";
-import { api, errorText, followRun, uploadSession, type RunInfo, type SessionInfo } from "../api/client";
+import { api, DuplicateSession, errorText, followRun, uploadSession, type RunInfo, type SessionInfo } from "../api/client";
 import { Progress } from "../components/Progress";
 
 type Picked = { zip?: File; files?: { file: File; path: string }[] };
@@ -23,14 +23,14 @@ async function entryFiles(entry: FileSystemEntry, prefix = ""): Promise<{ file: 
 
 /** What the user chose, or why it cannot be a session. */
 export function classify(files: { file: File; path: string }[]): Picked | string {
-  if (files.length === 0) return "nothing to upload";
+  if (files.length === 0) return "Nothing to upload.";
   if (files.length === 1 && !files[0].path.includes("/")) {
     return files[0].file.name.toLowerCase().endsWith(".zip")
       ? { zip: files[0].file }
-      : `${files[0].file.name} is not a .zip file or a session folder`;
+      : `${files[0].file.name} is not a .zip file or a session folder.`;
   }
   if (!files.some((f) => f.path.split("/").pop() === "session.json"))
-    return "the folder has no session.json: pick the session's own folder (see docs/session-format.md)";
+    return "The folder has no session.json: pick the session's own folder (see docs/session-format.md), or import a glove's own files.";
   return { files };
 }
 
@@ -41,6 +41,7 @@ export function SessionsPage() {
   const [run, setRun] = useState<RunInfo | null>(null);
   const [done, setDone] = useState<SessionInfo | null>(null);
   const [over, setOver] = useState(false);
+  const [twin, setTwin] = useState<{ id: string; picked: Picked } | null>(null); // a duplicate upload, held
   const zipInput = useRef<HTMLInputElement>(null);
   const dirInput = useRef<HTMLInputElement>(null);
 
@@ -51,14 +52,15 @@ export function SessionsPage() {
   }, []);
   useEffect(() => void load(), [load]);
 
-  const send = async (picked: Picked | string) => {
+  const send = async (picked: Picked | string, allowDuplicate = false) => {
     setError(null);
     setDone(null);
     setRun(null);
+    setTwin(null);
     if (typeof picked === "string") return setError(picked);
     try {
       setUpload(0);
-      const s = await uploadSession(picked, setUpload);
+      const s = await uploadSession(picked, setUpload, allowDuplicate);
       setUpload(1);
       const { data: r, error } = await api.POST("/api/sessions/{session_id}/runs", { params: { path: { session_id: s.id } }, body: {} });
       if (error || !r) throw new Error(errorText(error));
@@ -69,6 +71,7 @@ export function SessionsPage() {
       setDone(s);
     } catch (e) {
       setError(e instanceof Error ? e.message : String(e));
+      if (e instanceof DuplicateSession) setTwin({ id: e.existingId, picked });
       await load();
     } finally {
       setUpload(null);
@@ -86,8 +89,17 @@ export function SessionsPage() {
     await send(classify(files));
   };
 
+  const rename = async (s: SessionInfo, name: string) => {
+    if (!name.trim() || name.trim() === (s.name ?? s.subject)) return;
+    const { error } = await api.PATCH("/api/sessions/{session_id}", { params: { path: { session_id: s.id } }, body: { name: name.trim() } });
+    if (error) setError(errorText(error));
+    await load();
+  };
+
+  const sample = sessions?.find((s) => s.name === "sample session"); // handbench.api.app.SAMPLE_NAME
+
   const remove = async (s: SessionInfo) => {
-    if (!window.confirm(`Delete session ${s.subject} (${s.id}) and its results?`)) return;
+    if (!window.confirm(`Delete session ${s.name ?? s.subject} (${s.id}) and its results?`)) return;
     const { error } = await api.DELETE("/api/sessions/{session_id}", { params: { path: { session_id: s.id } } });
     if (error) setError(errorText(error));
     await load();
@@ -95,6 +107,20 @@ export function SessionsPage() {
 
   return (
     <main>
+      <section className="intro" data-testid="intro">
+        <p>handbench measures how well an IMU sensing glove reconstructs the hand: it runs the sensor-fusion
+          algorithms of Kieliba et al. (EKF, Gauss–Newton + complementary filter, Madgwick, and VQF beyond the paper)
+          on your glove's recordings and compares their joint angles with optical motion capture (VICON).
+          Tune each algorithm's gains live, read Table II of the paper for your data, and compare subjects in a study.</p>
+        <p className="actions">
+          {sample && <a className="button" href={`#/session/${sample.id}`} data-testid="open-sample">Open the sample session</a>}
+          <a className="button" href="#/import" data-testid="open-import">Import your glove's data</a>
+          <a className="button" href="#/study">Compare subjects in a study</a>
+        </p>
+        <p className="muted">A glove's own files (CSV/TSV from its logger, or a C3D with IMU analog channels) go through the importer,
+          which maps their columns onto the hand's sensors (docs/bring-your-own-glove.md); a session folder in handbench's
+          format (docs/session-format.md) or its .zip can be dropped below.</p>
+      </section>
       <h1>Sessions</h1>
       <section
         className={`dropzone${over ? " over" : ""}`} data-testid="dropzone" tabIndex={0} role="button"
@@ -118,17 +144,25 @@ export function SessionsPage() {
         <Progress label={`processing: ${run.step}`} fraction={run.progress} testId="run-progress" />
       )}
       {error && <p className="error" role="alert" data-testid="upload-error">{error}</p>}
+      {twin && (
+        <p data-testid="duplicate">
+          <a href={`#/session/${twin.id}`}>Open the existing one</a>{" "}
+          <button type="button" onClick={() => void send(twin.picked, true)}>Upload it again as a copy</button>
+        </p>
+      )}
       {done && (
         <p className="ok" data-testid="upload-done">
           Session {done.subject} processed. <a href={`#/session/${done.id}`}>Open its dashboard</a>
         </p>
       )}
       <table className="list" data-testid="sessions">
-        <thead><tr><th>Subject</th><th>Recordings</th><th>Hand length</th><th>Uploaded</th><th /></tr></thead>
+        <thead><tr><th>Name</th><th>Subject</th><th>Recordings</th><th>Hand length</th><th>Uploaded</th><th /></tr></thead>
         <tbody>
           {(sessions ?? []).map((s) => (
             <tr key={s.id}>
-              <td><a href={`#/session/${s.id}`}>{s.subject}</a> <small className="muted">{s.id}</small></td>
+              <td><a href={`#/session/${s.id}`}>{s.name ?? s.subject}</a>{" "}
+                <NameField session={s} onRename={(n) => void rename(s, n)} /></td>
+              <td>{s.subject} <small className="muted">{s.id}</small></td>
               <td>{s.recordings.length}</td>
               <td className="num">{(s.hand_length_m * 100).toFixed(1)} cm</td>
               <td>{new Date(s.created * 1000).toLocaleString()}</td>
@@ -139,5 +173,23 @@ export function SessionsPage() {
       </table>
       {sessions?.length === 0 && <p>No sessions yet: upload one above.</p>}
     </main>
+  );
+}
+
+/** Rename a session in place: "Rename" opens a field; Enter or leaving it saves, Escape cancels. */
+function NameField({ session, onRename }: { session: SessionInfo; onRename: (name: string) => void }) {
+  const [text, setText] = useState<string | null>(null);
+  if (text === null) {
+    return <button type="button" className="link small" data-testid={`rename-${session.id}`}
+                   onClick={() => setText(session.name ?? session.subject)}>Rename</button>;
+  }
+  const save = () => {
+    onRename(text);
+    setText(null);
+  };
+  return (
+    <input autoFocus value={text} maxLength={200} aria-label={`name of session ${session.subject}`} data-testid={`name-${session.id}`}
+      onChange={(e) => setText(e.target.value)} onBlur={save}
+      onKeyDown={(e) => (e.key === "Enter" ? save() : e.key === "Escape" ? setText(null) : undefined)} />
   );
 }

@@ -1,7 +1,8 @@
 import { useCallback, useEffect, useState } from "react";
 import { api, download, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
+import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
-import { LABELS } from "../lib/algorithms";
+import { ALGORITHMS, BEYOND_PAPER, LABELS } from "../lib/algorithms";
 import { settle } from "../lib/poll";
 import { Optimise } from "./Optimise";
 
@@ -15,6 +16,7 @@ export function StudyPage() {
   const [error, setError] = useState<string | null>(null);
   const [open, setOpen] = useState<StudyInfo | null>(null);
   const [stats, setStats] = useState<Stats | null>(null);
+  const [extra, setExtra] = useState<Set<string>>(new Set()); // comparators beyond the paper to include
 
   const load = useCallback(async () => {
     const [s, st] = await Promise.all([api.GET("/api/sessions"), api.GET("/api/studies")]);
@@ -38,10 +40,23 @@ export function StudyPage() {
 
   const create = async () => {
     setError(null);
-    const { data, error } = await api.POST("/api/studies", { body: { name, session_ids: [...chosen] } });
+    const paper = ALGORITHMS.filter((a) => !BEYOND_PAPER.has(a));
+    const filters = [...paper, ...ALGORITHMS.filter((a) => extra.has(a))];
+    const { data, error } = await api.POST("/api/studies", { body: { name, session_ids: [...chosen], filters } });
     if (error) return setError(errorText(error));
     await load();
     await show(data);
+  };
+
+  const remove = async (st: StudyInfo) => {
+    if (!window.confirm(`Delete study ${st.name} and its results (the sessions stay)?`)) return;
+    const { error } = await api.DELETE("/api/studies/{study_id}", { params: { path: { study_id: st.id } } });
+    if (error) setError(errorText(error));
+    if (open?.id === st.id) {
+      setOpen(null);
+      setStats(null);
+    }
+    await load();
   };
 
   const toggle = (id: string) => setChosen((c) => {
@@ -60,22 +75,31 @@ export function StudyPage() {
         <legend>Sessions</legend>
         {sessions.map((s) => (
           <label key={s.id} className="check">
-            <input type="checkbox" checked={chosen.has(s.id)} onChange={() => toggle(s.id)} /> {s.subject} <small className="muted">{s.id}</small>
+            <input type="checkbox" checked={chosen.has(s.id)} onChange={() => toggle(s.id)} /> {s.name ?? s.subject}{" "}
+            <small className="muted">{s.subject} · {s.id}</small>
           </label>
         ))}
         <label>Name <input value={name} onChange={(e) => setName(e.target.value)} /></label>
+        {ALGORITHMS.filter((a) => BEYOND_PAPER.has(a)).map((a) => (
+          <label key={a} className="check" title="Compare it with the paper's three algorithms in the statistics too">
+            <input type="checkbox" data-testid={`study-include-${a}`} checked={extra.has(a)}
+              onChange={() => setExtra((x) => { const n = new Set(x); if (n.has(a)) n.delete(a); else n.add(a); return n; })} />{" "}
+            include {LABELS[a]}
+          </label>
+        ))}
         <button type="button" onClick={create} disabled={chosen.size < 3}>Create study ({chosen.size} chosen)</button>
       </fieldset>
       {error && <p className="error" role="alert">{error}</p>}
       <h2>Studies</h2>
       <table className="list">
-        <thead><tr><th>Name</th><th>Status</th><th>Sessions</th><th /></tr></thead>
+        <thead><tr><th>Name</th><th>Status</th><th>Sessions</th><th>Algorithms</th><th /></tr></thead>
         <tbody>
           {studies.map((st) => (
             <tr key={st.id}>
               <td><button type="button" className="link" onClick={() => show(st)}>{st.name}</button></td>
               <td>{st.status}</td>
               <td>{st.params.session_ids.length}</td>
+              <td>{(st.params.filters ?? []).map((a) => LABELS[a] ?? a).join(", ")}</td>
               <td>
                 {st.status === "done" && (["html", "pdf", "csv"] as const).map((f) => (
                   <button key={f} type="button" onClick={() => download(`/api/studies/${st.id}/report?format=${f}`, `handbench-${st.name}.${f === "csv" ? "zip" : f}`).catch((e) => setError(String(e.message ?? e)))}>
@@ -87,6 +111,8 @@ export function StudyPage() {
                     HTML with 3D replay
                   </button>
                 )}
+                <button type="button" data-testid={`delete-study-${st.id}`} disabled={st.status === "queued" || st.status === "running"}
+                  onClick={() => void remove(st)} aria-label={`delete study ${st.name}`}>Delete</button>
               </td>
             </tr>
           ))}
@@ -121,6 +147,11 @@ export function StudyPage() {
           <p>These sessions could not be evaluated; Table II and its statistics are without them.</p>
           <ul>{(stats.excluded ?? []).map((e) => <li key={e.session}><code>{e.session}</code>: {e.reason}</li>)}</ul>
         </div>
+      )}
+      {stats && Object.keys(stats.figures ?? {}).length > 0 && (
+        <section className="figs" data-testid="study-figures">
+          {Object.entries(stats.figures ?? {}).map(([k, f]) => <Plot key={k} fig={f as never} testId={`study-fig-${k}`} height={340} />)}
+        </section>
       )}
       {stats && open?.status === "done" && <Optimise study={open} />}
     </main>

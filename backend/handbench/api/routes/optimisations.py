@@ -76,12 +76,14 @@ def get_optimisation(request: Request, optimisation_id: str) -> OptimisationInfo
 
 @router.get("/api/optimisations/{optimisation_id}/result", response_model=OptimisationResult, responses=ERRORS)
 def optimisation_result(request: Request, optimisation_id: str) -> OptimisationResult:
+    from handbench.optimise import edge_warnings
     from handbench.report.export import table_ii_rows
     from handbench.viz.tuning import tuning_figures
 
     res = _result(request, optimisation_id)
     filters = {f: {"filter": f, "gains": r["gains"], "paper": r["paper"], "in_sample": r["in_sample"], "cv": r["cv"],
-                   "per_subject_optimum": r["per_subject_optimum"], "n_points": len(r["points"])}
+                   "per_subject_optimum": r["per_subject_optimum"], "n_points": len(r["points"]),
+                   "warnings": edge_warnings(r)}
                for f, r in res["filters"].items()}
     return OptimisationResult(objective=res["objective"], weight=res["weight"], subjects=res["subjects"],
                               executor=res["executor"], filters=filters,

@@ -1,20 +1,22 @@
-"""Sessions: upload (a .zip), list, get, delete."""
+"""Sessions: upload (a .zip or a folder's files), list, get, rename, delete."""
 
 from __future__ import annotations
 
 import errno
 import shutil
+import time
 import zipfile
 from pathlib import Path
 
 from fastapi import APIRouter, Request, UploadFile
 from starlette.concurrency import run_in_threadpool
 
-from handbench.api.errors import ApiError, error_responses
-from handbench.api.models import SessionInfo
+from handbench.api.errors import ApiError, DuplicateBody, error_responses
+from handbench.api.models import SessionInfo, SessionUpdate
 from handbench.api.routes import found
 from handbench.io.archive import MAX_MEMBERS, check_name
 from handbench.io.session import SessionError, confined, load_session, named_files, open_session_path, parse_manifest
+from handbench.provenance import input_hash
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 ERRORS = error_responses(400, 404, 413, 422)
@@ -41,10 +43,12 @@ def _stream(glove) -> dict:
     return {"missing_samples": s.missing_samples, "gaps": [list(g) for g in s.gap_intervals_s], "imperfect": s.summary()}
 
 
-def import_session(store, src_zip_or_dir, *, name: str | None = None) -> str:
+def import_session(store, src_zip_or_dir, *, name: str | None = None, allow_duplicate: bool = True) -> str:
     """Validate a session (zip or folder) in a staging folder and move it into the store: only
     ``session.json`` and the files it names are kept.  ``name``: the upload as the user called it,
-    for messages (never a server path)."""
+    for messages (never a server path).  Unless ``allow_duplicate``, a session whose inputs equal a
+    stored one's (same manifest, samples and markers: :func:`handbench.provenance.input_hash`) is
+    refused with 409 naming that one."""
     staging = store.tmpdir()
     shown = name or Path(src_zip_or_dir).name
     try:
@@ -53,13 +57,20 @@ def import_session(store, src_zip_or_dir, *, name: str | None = None) -> str:
         else:
             root = open_session_path(src_zip_or_dir, staging / "unzipped", name=shown)
         session = load_session(root)
+        content = input_hash(session).hexdigest()
+        twin = store.session_with_content(content)
+        if twin is not None and not allow_duplicate:
+            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(twin["created"]))
+            raise ApiError(409, "duplicate", f"This session is already stored: {twin.get('name') or twin['subject']}, "
+                           f"uploaded {when}. Open the existing one, or upload it again as a copy.", "file",
+                           extra={"session_id": twin["id"]})
         keep = staging / "s"
         for rel in named_files(session.manifest):
             src = confined(root, rel)  # load_session has checked each one is inside and exists
             dst = keep.joinpath(*[p for p in rel.split("/") if p not in ("", ".")])
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
-        return store.add_session(keep, session.subject_id, summary_of(session))
+        return store.add_session(keep, session.subject_id, {**summary_of(session), "content_hash": content})
     except SessionError as e:
         first = e.issues[0]
         raise ApiError(422, "invalid_session", "; ".join(str(i) for i in e.issues[:20]),
@@ -114,13 +125,14 @@ def _folder_names(files: list[UploadFile]) -> list[str]:
     return names
 
 
-@router.post("", response_model=SessionInfo, status_code=201, responses=error_responses(400, 404, 413, 422, 507))
+@router.post("", response_model=SessionInfo, status_code=201, responses={**error_responses(400, 404, 413, 422, 507), 409: {"model": DuplicateBody}})
 async def upload_session(request: Request, file: UploadFile | None = None,
-                         files: list[UploadFile] | None = None) -> SessionInfo:
+                         files: list[UploadFile] | None = None, allow_duplicate: bool = False) -> SessionInfo:
     """Upload a session: one ``.zip`` as ``file`` (the folder with ``session.json`` and its files),
     or the folder's files as ``files``, each named by its path inside the folder (``session.json``,
     ``glove/…``, ``vicon/…``), in one multipart request.  Only ``session.json`` and the files it
-    names are stored."""
+    names are stored.  The same content twice is refused (409, ``session_id`` names the stored
+    one) unless ``allow_duplicate``."""
     store, settings = request.app.state.store, request.app.state.settings
     if (file is None) == (not files):
         raise ApiError(422, "invalid_request", "send either one .zip as 'file' or the session's files as 'files'",
@@ -135,7 +147,7 @@ async def upload_session(request: Request, file: UploadFile | None = None,
             if not zipfile.is_zipfile(dest):
                 raise ApiError(400, "not_a_zip", f"{shown!r} is not a .zip file", "file")
             # seconds of parsing: off the event loop
-            sid = await run_in_threadpool(lambda: import_session(store, dest, name=shown))
+            sid = await run_in_threadpool(lambda: import_session(store, dest, name=shown, allow_duplicate=allow_duplicate))
         else:
             names = _folder_names(files)
             if "session.json" not in names:
@@ -151,7 +163,8 @@ async def upload_session(request: Request, file: UploadFile | None = None,
             for up, name in zip(files, names):
                 if name in wanted and name != "session.json":  # nothing the manifest does not name
                     await _save(up, root.joinpath(*name.split("/")), budget, settings.max_upload_mb, "files")
-            sid = await run_in_threadpool(lambda: import_session(store, root, name="the uploaded folder"))
+            sid = await run_in_threadpool(lambda: import_session(store, root, name="the uploaded folder",
+                                                                 allow_duplicate=allow_duplicate))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return SessionInfo(**store.session(sid))
@@ -165,6 +178,15 @@ def list_sessions(request: Request) -> list[SessionInfo]:
 @router.get("/{session_id}", response_model=SessionInfo, responses=ERRORS)
 def get_session(request: Request, session_id: str) -> SessionInfo:
     return SessionInfo(**found(request.app.state.store.session(session_id), "session", session_id, "session_id"))
+
+
+@router.patch("/{session_id}", response_model=SessionInfo, responses=ERRORS)
+def rename_session(request: Request, session_id: str, body: SessionUpdate) -> SessionInfo:
+    """Give the session a name of the user's (shown instead of the subject code)."""
+    store = request.app.state.store
+    found(store.session(session_id), "session", session_id, "session_id")
+    store.update_session(session_id, name=body.name.strip())
+    return SessionInfo(**store.session(session_id))
 
 
 @router.delete("/{session_id}", status_code=204, responses=ERRORS)

@@ -73,7 +73,9 @@ def delete_study(request: Request, study_id: str) -> None:
 def study_statistics(request: Request, study_id: str) -> dict:
     """Table II per subject, the statistics of every metric, and Table II's rows as the report
     prints them."""
+    from handbench.api.encoding import json_safe
     from handbench.report.export import table_ii_rows, two_way_rows
+    from handbench.viz.report import report_figures
 
     res = _result(request, study_id)
     out = {k: res[k] for k in ("algorithms", "subjects", "method", "tables", "statistics", "provenance")}
@@ -81,6 +83,7 @@ def study_statistics(request: Request, study_id: str) -> dict:
     out["two_way"] = res.get("two_way", {})  # studies evaluated before it existed have none
     out["table_ii"] = table_ii_rows(res)
     out["two_way_table"] = two_way_rows(res)
+    out["figures"] = json_safe(report_figures(res))
     return out
 
 
