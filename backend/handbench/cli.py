@@ -94,19 +94,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _gap_stats(points_m) -> tuple[int, int, float]:
-    """Number of marker gaps, how many are longer than 20 frames, fraction of missing samples."""
-    import numpy as np
-
-    miss = np.any(np.isnan(points_m), axis=-1)  # (F, markers)
-    d = np.diff(np.vstack([np.zeros((1, miss.shape[1]), bool), miss, np.zeros((1, miss.shape[1]), bool)]).astype(np.int8), axis=0)
-    starts = np.argwhere(d == 1)
-    ends = np.argwhere(d == -1)
-    lengths = ends[:, 0] - starts[:, 0]
-    return int(lengths.size), int(np.sum(lengths > 20)), float(miss.mean())
-
-
 def _cmd_check(args: argparse.Namespace) -> int:
+    from handbench.io.check import check_lines, summarise
     from handbench.io.session import SessionError, load_session
 
     try:
@@ -116,42 +105,69 @@ def _cmd_check(args: argparse.Namespace) -> int:
             print(json.dumps({"valid": False, "errors": [vars(i) for i in e.issues]}, indent=2))
             return 1
         return _print_session_error(args.session, e)
-    recs = []
-    for r in session.recordings:
-        g = r.glove
-        entry = {"id": r.id, "kind": r.kind, "duration_s": round(g.duration_s, 3), "events": len(r.events),
-                 "gyr_rate_hz": g.gyr_rate_hz, "acc_rate_hz": g.acc_rate_hz, "glove": r.glove_file}
-        if g.stream is not None:
-            entry["stream"] = dataclasses.asdict(g.stream)
-            entry["stream"]["imperfect"] = g.stream.summary()
-        if r.vicon is not None:
-            n_gaps, n_long, frac = _gap_stats(r.vicon.points_m)
-            entry["vicon"] = {"file": r.vicon_file, "markers": len(r.vicon.labels), "rate_hz": r.vicon.rate_hz,
-                              "frames": int(r.vicon.points_m.shape[0]), "gaps": n_gaps,
-                              "gaps_over_20_frames": n_long, "missing_fraction": round(frac, 4)}
-        recs.append(entry)
-    g0 = session.recordings[0].glove
-    doc = {"valid": True, "subject": session.subject_id, "hand_length_m": session.hand_length_m,
-           "handedness": session.handedness, "sensors": list(g0.sensors),
-           "magnetometers": [s for s, m in zip(g0.sensors, g0.has_mag) if m], "recordings": recs}
+    doc = summarise(session)
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
-    print(f"session {doc['subject']}: hand length {session.hand_length_m:.3f} m, {session.handedness} hand; "
-          f"{len(doc['sensors'])} sensors ({len(doc['magnetometers'])} with magnetometers: "
-          f"{', '.join(doc['magnetometers'])})")
-    print(f"{'recording':<26} {'kind':<26} {'duration':>9} {'gyro/acc Hz':>12} {'events':>6}  vicon")
-    for e in recs:
-        v = e.get("vicon")
-        vtxt = (f"{v['markers']} markers @ {v['rate_hz']:g} Hz, {v['frames']} frames, {v['gaps']} gaps "
-                f"({v['gaps_over_20_frames']} > 20 frames), {100 * v['missing_fraction']:.1f} % missing") if v else "-"
-        print(f"{e['id']:<26} {e['kind']:<26} {e['duration_s']:8.1f}s {e['gyr_rate_hz']:>5g}/{e['acc_rate_hz']:<6g} "
-              f"{e['events']:>6}  {vtxt}")
-    for e in recs:  # what placing the rows on the time grid found (accepted: the data is usable)
-        if e.get("stream", {}).get("imperfect"):
-            print(f"warning: {e['id']}: {e['stream']['imperfect']}")
-    print("valid")
+    print("\n".join(check_lines(doc)))
     return 0
+
+
+def _cmd_import(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from handbench.io.importer import ImporterError, Mapping, discover, import_folder
+    from handbench.model.hand import load_hand_model
+
+    if args.mapping is None and not args.detect:
+        raise ValueError("give --mapping FILE, or --detect (to propose one; with --mapping, for the columns it does not name)")
+    mapping = None
+    if args.mapping:
+        path = Path(args.mapping)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such mapping file")
+        mapping = Mapping.loads(path.read_bytes(), name=path.name)
+    kinds = {}
+    for item in args.kind or []:
+        rid, eq, kind = item.partition("=")
+        if not eq:
+            raise ValueError(f"--kind expects RECORDING=KIND, got {item!r}")
+        kinds[rid.strip()] = kind.strip()
+    src = Path(args.source)
+    if not src.is_dir():
+        raise ValueError(f"{src}: no such folder")
+    files = [p.relative_to(src).as_posix() for p in src.rglob("*") if p.is_file() and len(p.relative_to(src).parts) <= 2]
+    try:
+        n = len(discover(files, folder_name=src.name, sensor_files=mapping.sensor_files if mapping else {},
+                         sensors=load_hand_model().sensor_names))
+    except ImporterError as e:
+        return _print_import_error(args.source, e)
+    with tqdm(total=3 * n, desc="importing", unit="step", file=sys.stderr, disable=None) as bar:
+        try:
+            out, used, _ = import_folder(src, args.out, mapping=mapping, detect=args.detect, subject=args.subject,
+                                         hand_length_m=args.hand_length, kinds=kinds,
+                                         progress=lambda step: (bar.set_postfix_str(step[:40]), bar.update(1)))
+        except ImporterError as e:
+            bar.close()
+            return _print_import_error(args.source, e)
+    if args.save_mapping:
+        target = Path(args.save_mapping)
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text(used.dumps(), encoding="utf-8")
+        tmp.replace(target)
+        print(f"mapping written: {target}")
+    print(f"session written: {out}")
+    args.session, args.json = str(out), False
+    return _cmd_check(args)
+
+
+def _print_import_error(where, e) -> int:
+    print(f"{where}: cannot import ({len(e.issues)} problem(s))", file=sys.stderr)
+    for issue in e.issues:
+        print(f"  - {issue}", file=sys.stderr)
+    return 1
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
@@ -473,6 +489,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("session", metavar="SESSION", help="session folder or .zip")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("import", help="import a glove's own recordings (CSV/TSV, C3D analog channels) as a session",
+                       description="Convert a folder of a glove's recordings — one sub-folder per recording with one file "
+                                   "per sensor or one wide file, or one wide file per recording; CSV, TSV or C3D analog "
+                                   "channels; any column names and units — into a handbench session, then check it.  "
+                                   "The mapping (columns → sensor, quantity, axis, unit; the clock) comes from a JSON "
+                                   "file or is detected; docs/bring-your-own-glove.md has the format.")
+    p.add_argument("source", metavar="SRC", help="the folder of recordings")
+    p.add_argument("--mapping", metavar="FILE", help="the mapping (JSON) saved from an earlier import")
+    p.add_argument("--detect", action="store_true",
+                   help="propose the mapping from the column and file names (and the values' magnitudes for units "
+                        "not written in the names); refused with the list of what is left open")
+    p.add_argument("--out", required=True, metavar="SESSION_DIR", help="the session folder to write (new or empty)")
+    p.add_argument("--hand-length", required=True, type=float, metavar="M",
+                   help="the subject's hand length in metres (wrist crease to middle fingertip, 0.10–0.30)")
+    p.add_argument("--subject", default=None, help="the subject's id (default: the source folder's name)")
+    p.add_argument("--kind", action="append", metavar="RECORDING=KIND",
+                   help="a recording's kind where its name does not say it (repeatable), e.g. trial3=static_grasps")
+    p.add_argument("--save-mapping", metavar="FILE", help="write the mapping used (with the kinds) as JSON")
+    p.set_defaults(func=_cmd_import)
 
     p = sub.add_parser("calibrate", help="fit the session's sensor, magnetometer and anatomical calibration",
                        description="Fit the calibration from the session's calibration recordings, store it as "

@@ -1,5 +1,6 @@
-"""Child process of :func:`handbench.io.c3d.read_c3d`: parse one C3D file with ezc3d, write the
-arrays as npz to stdout."""
+"""Child process of :func:`handbench.io.c3d.read_c3d` (and, with ``--analogs``,
+:func:`handbench.io.c3d.read_c3d_analogs`): parse one C3D file with ezc3d, write the arrays as npz
+to stdout."""
 
 import io
 import json
@@ -20,6 +21,36 @@ def header_frames(src: str) -> int:
     big = len(par) == 4 and par[3] - 83 == 3  # processor type 3: MIPS, big-endian
     first, last = struct.unpack(">HH" if big else "<HH", head[6:10])
     return last - first + 1
+
+
+def analogs(src: str) -> int:
+    """The analog channels (physical units: ezc3d applies ANALOG:SCALE, OFFSET and GEN_SCALE) with
+    their LABELS, DESCRIPTIONS and UNITS, and the point labels (to tell whether markers are there)."""
+    import ezc3d
+
+    c = ezc3d.c3d(src)
+    an = np.asarray(c["data"]["analogs"], dtype=np.float64)
+    an = an[0] if an.ndim == 3 else np.zeros((0, 0))
+    par = c["parameters"].get("ANALOG", {})
+
+    def values(key):
+        out = list(par[key]["value"]) if key in par else []
+        for extra in (f"{key}2", f"{key}3"):  # more than 255 channels
+            if extra in par:
+                out += list(par[extra]["value"])
+        return [str(v) for v in out]
+
+    rate = par["RATE"]["value"][0] if "RATE" in par and len(par["RATE"]["value"]) else 0.0
+    pts = c["parameters"]["POINT"]
+    doc = {"labels": values("LABELS"), "descriptions": values("DESCRIPTIONS"), "units": values("UNITS"),
+           "rate": float(rate), "point_labels": [str(v) for v in pts["LABELS"]["value"]] if "LABELS" in pts else [],
+           "point_rate": float(pts["RATE"]["value"][0]) if "RATE" in pts and len(pts["RATE"]["value"]) else 0.0,
+           "point_frames": int(np.asarray(c["data"]["points"]).shape[-1])}
+    buf = io.BytesIO()
+    np.savez(buf, analogs=an, meta=json.dumps(doc))
+    with os.fdopen(_ANSWER, "wb") as f:
+        f.write(buf.getvalue())
+    return 0
 
 
 def main(src: str) -> int:
@@ -55,7 +86,7 @@ if __name__ == "__main__":
     _ANSWER = os.dup(1)
     os.dup2(2, 1)
     try:
-        sys.exit(main(sys.argv[1]))
+        sys.exit(analogs(sys.argv[2]) if sys.argv[1] == "--analogs" else main(sys.argv[1]))
     except Exception as e:  # reported to the parent as one line
         print(f"{type(e).__name__}: {e}", file=sys.stderr)
         sys.exit(1)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MarkerData", "read_c3d", "read_c3d_many", "write_c3d"]
+__all__ = ["AnalogData", "MarkerData", "read_c3d", "read_c3d_analogs", "read_c3d_many", "write_c3d"]
 
 _UNIT_TO_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
@@ -31,6 +31,63 @@ class MarkerData:
 
     def index(self, label: str) -> int:
         return self.labels.index(label)
+
+
+@dataclass(frozen=True)
+class AnalogData:
+    """A C3D file's analog channels, ``values`` (n_channels, n_samples) in the units of ``units``
+    (ANALOG:SCALE, OFFSET and GEN_SCALE applied), at ``rate_hz``; ``point_labels`` and
+    ``point_rate_hz``: the markers beside them (none: an empty tuple)."""
+    labels: tuple[str, ...]
+    descriptions: tuple[str, ...]
+    units: tuple[str, ...]
+    rate_hz: float
+    values: np.ndarray
+    point_labels: tuple[str, ...]
+    point_rate_hz: float
+
+
+def read_c3d_analogs(path: str | Path, *, timeout_s: float = 60.0) -> AnalogData:
+    """The analog channels of one C3D file (parsed in a child process, like :func:`read_c3d`);
+    ``ValueError`` saying what is wrong (the message names no path)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError("no such file")
+    proc = subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", "--analogs", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise ValueError(f"C3D parsing took longer than {timeout_s:.0f} s") from None
+    if proc.returncode != 0 or not out:
+        msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
+        if proc.returncode < 0:
+            msg = f"the parser crashed (signal {-proc.returncode})"
+        raise ValueError(f"not a readable C3D file ({msg})")
+    import io
+
+    try:
+        with np.load(io.BytesIO(out), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            values = z["analogs"]
+    except (OSError, KeyError, ValueError, EOFError) as e:
+        raise ValueError("not a readable C3D file (the parser's answer was cut short)") from e
+    rate = meta["rate"]
+    n = values.shape[0] if values.ndim == 2 else 0
+    if n == 0:
+        raise ValueError("the file has no analog channels")
+    if not (math.isfinite(rate) and 0 < rate <= 100_000):
+        raise ValueError(f"ANALOG:RATE {rate!r} is not a sampling rate")
+    labels = [lbl.strip() for lbl in meta["labels"]]
+    if len(labels) < n:
+        raise ValueError(f"ANALOG:LABELS names {len(labels)} channels, the data hold {n}")
+    pad = lambda xs: tuple((list(xs) + [""] * n)[:n])  # noqa: E731 — DESCRIPTIONS and UNITS are optional
+    return AnalogData(labels=tuple(labels[:n]), descriptions=pad(d.strip() for d in meta["descriptions"]),
+                      units=pad(u.strip() for u in meta["units"]), rate_hz=float(rate), values=values,
+                      point_labels=tuple(str(lbl).split(":")[-1].strip() for lbl in meta["point_labels"]),
+                      point_rate_hz=float(meta["point_rate"]))
 
 
 def read_c3d(path: str | Path, *, timeout_s: float = 60.0) -> MarkerData:
