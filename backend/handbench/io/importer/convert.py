@@ -196,26 +196,39 @@ def _times(t: Table, mapping: Mapping) -> tuple[np.ndarray, str] | ImportIssue:
     return np.arange(n) / mapping.time.rate_hz, "rate"
 
 
+def _assign(found: dict, t: Table, c, sensor: str, issues: list[ImportIssue]) -> None:
+    slot = found.setdefault((sensor, c.quantity), {"table": t, "axes": {}})
+    if slot["table"] is not t:
+        issues.append(ImportIssue(t.name, c.column, f"{c.quantity} of {sensor} is in {slot['table'].name} too"))
+    elif c.axis in slot["axes"]:
+        issues.append(ImportIssue(t.name, c.column, f"{c.quantity} {c.axis} of {sensor} is mapped twice "
+                                                    f"(also {slot['axes'][c.axis].column})"))
+    else:
+        slot["axes"][c.axis] = c
+
+
 def _recording_streams(rid: str, tabs: list[Table], mapping: Mapping, sensors, issues: list[ImportIssue]):
     """``{(sensor, quantity): (table, times, (3,) columns, SI factors, offsets)}`` for one recording."""
     found: dict[tuple[str, str], dict] = {}
+    by_column: dict[str, list] = {}
+    for c in mapping.columns:
+        by_column.setdefault(c.column, []).append(c)
+    exact = {"".join(ch for ch in sen.lower() if ch.isalnum()): sen for sen in sensors}
     for t in tabs:
-        file_sensor = mapping.sensor_files.get(_stem(t.name))
-        for c in mapping.columns:
-            if c.column not in t.columns:
-                continue
-            sensor = c.sensor or file_sensor
-            if sensor is None:
-                continue
-            slot = found.setdefault((sensor, c.quantity), {"table": t, "axes": {}})
-            if slot["table"] is not t:
-                issues.append(ImportIssue(t.name, c.column, f"{c.quantity} of {sensor} is in {slot['table'].name} too"))
-                continue
-            if c.axis in slot["axes"]:
-                issues.append(ImportIssue(t.name, c.column, f"{c.quantity} {c.axis} of {sensor} is mapped twice "
-                                                            f"(also {slot['axes'][c.axis].column})"))
-                continue
-            slot["axes"][c.axis] = c
+        stem = _stem(t.name)
+        # a file the mapping names, or one named by a sensor and nothing else (H_IM.csv, h-im.tsv)
+        file_sensor = mapping.sensor_files.get(stem) or (exact.get("".join(ch for ch in stem.lower() if ch.isalnum()))
+                                                         if t.c3d_rate_hz is None else None)
+        for name in t.columns:
+            cands = by_column.get(name, [])
+            if file_sensor is not None:  # a sensor's own file: its entry, else the one for every sensor's file
+                c = next((c for c in cands if c.sensor == file_sensor), None) or next(
+                    (c for c in cands if c.sensor is None), None)
+                chosen = [c] if c else []
+            else:
+                chosen = [c for c in cands if c.sensor is not None]
+            for c in chosen:
+                _assign(found, t, c, c.sensor or file_sensor, issues)
     for (sensor, q), slot in found.items():
         missing = [a for a in "xyz" if a not in slot["axes"]]
         if missing:
@@ -297,6 +310,8 @@ def _convert_recording(rid: str, tabs: list[Table], mapping: Mapping, sensors, i
     ref = min((p for (s, q), (_, p) in placements.items() if q == "acc"), key=lambda p: p.t0_s)
     t0 = ref.t0_s - math.ceil((ref.t0_s - t_min) * ar - 0.25) / ar  # on the accelerometer's grid, at or before every sample
     gyr_spacing = max((p for (s, q), (_, p) in placements.items() if q == "gyr"), key=lambda p: p.n).spacing_s
+    if clocks <= {"rate", "c3d"}:  # rows at a nominal rate: the grid is exact, not fitted
+        gyr_spacing, t0 = 1.0 / gr, round(t0 * gr) / gr
     out_rows: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
     for (s, q), (rows, p) in placements.items():
         vals = streams[(s, q)][1][rows]
@@ -342,7 +357,9 @@ def _read_events(root: Path, name: str, issues: list[ImportIssue]) -> list[dict]
     except UnicodeDecodeError:
         issues.append(ImportIssue(name, "", "not UTF-8 text"))
         return []
-    first_line = text.splitlines()[0] if text.strip() else ""
+    if not text.strip():
+        return []  # an empty file: no events
+    first_line = text.splitlines()[0]
     delim = "\t" if "\t" in first_line else ";" if ";" in first_line else ","
     reader = csv.DictReader(text.splitlines(), delimiter=delim)
     if not reader.fieldnames or not {"name", "start_s", "end_s"} <= {f.strip() for f in reader.fieldnames}:

@@ -8,6 +8,7 @@ a magnetometer's tells µT, nT or gauss).  What cannot be told is left open and 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -140,12 +141,14 @@ def parse_column(name: str, sensors, *, description: str = "", unit: str | None 
             m = rx.match(tail)
             if m:
                 g.sensor, g.quantity, g.axis = sensor, q, m.group(2)
+                g.unit = unit_for(q, g.unit) or g.unit
                 return g
         m = _AXIS_FIRST.match(tail)
         if m:
             word = m.group(2)
             q = next(q for q, ws in _QTY.items() if word in ws)
             g.sensor, g.quantity, g.axis = sensor, q, m.group(1)
+            g.unit = unit_for(q, g.unit) or g.unit
             return g
     g.sensor = sensor
     g.role = "unknown"
@@ -200,19 +203,22 @@ def propose(tables: dict[str, list], sensors, *, base: Mapping | None = None) ->
     sensors = tuple(sensors)
     all_tables = [t for ts in tables.values() for t in ts]
     sensor_files = dict(base.sensor_files) if base else {}
-    for t in all_tables:
+    for t in all_tables:  # a file named by a sensor whose columns name none: that sensor's file
         stem = _stem(t.name)
-        if stem not in sensor_files and t.c3d_rate_hz is None:
+        if stem not in sensor_files and t.c3d_rate_hz is None and not any(
+                parse_column(c, sensors).sensor for c in t.columns):
             s = sensor_of_name(stem, sensors)
             if s:
                 sensor_files[stem] = s
-    known = {(c.column, c.sensor) for c in base.columns} if base else set()
-    cols: dict[tuple[str, str | None], ColumnMap] = {k: c for c in (base.columns if base else ()) for k in
-                                                     [(c.column, c.sensor)]}
-    guesses: dict[tuple[str, str | None], ColumnGuess] = {}
+    base_cols = list(base.columns) if base else []
+    generic = {c.column for c in base_cols if c.sensor is None}
+    explicit = {(c.column, c.sensor) for c in base_cols if c.sensor is not None}
+    # every column keyed by the sensor it is of (the column's name or its file's); in_file: the
+    # sensor came from the file name (such entries are merged into one per column name below)
+    found: dict[tuple[str, str], tuple[ColumnGuess, bool]] = {}
     prop = Proposal(mapping=base or Mapping(columns=()))
     time_cols: dict[str, int] = {}
-    units_from_values: dict[tuple[str, str | None, str], list[np.ndarray]] = {}
+    values: dict[tuple[str, str], tuple[str, dict[str, np.ndarray]]] = {}  # (sensor, q) → (file, axis → values)
     for t in all_tables:
         file_sensor = sensor_files.get(_stem(t.name))
         for j, c in enumerate(t.columns):
@@ -220,59 +226,67 @@ def propose(tables: dict[str, list], sensors, *, base: Mapping | None = None) ->
             if g.role == "time":
                 time_cols[c] = time_cols.get(c, 0) + 1
                 continue
+            sensor = g.sensor or file_sensor
+            covered = (c, sensor) in explicit or (file_sensor is not None and c in generic)
             if g.role != "data":
-                if (c, None) not in known and not any(k[0] == c for k in known):
+                if not covered and c != (base.time.column if base else None):
                     prop.ignored.append(f"{t.name}: {c}")
                 continue
-            key = (c, None if g.sensor is None else g.sensor)
-            if g.sensor is None and file_sensor is None:
-                if key not in known:
+            if sensor is None:
+                if not covered:
                     prop.open.append(f"{t.name}: {c}: which sensor? (no sensor name in the column or the file name)")
                 continue
-            if key in known:
+            if covered or (c, sensor) in found:
                 continue
-            guesses.setdefault(key, g)
-            sensor = g.sensor or file_sensor
-            units_from_values.setdefault((sensor, g.quantity, t.name), []).append(t.data[:, j])
-    # units: from the name; else from the values of the sensor's three axes together
-    for key, g in guesses.items():
+            found[(c, sensor)] = (g, g.sensor is None)
+            slot = values.setdefault((sensor, g.quantity), (t.name, {}))
+            if slot[0] == t.name:
+                slot[1][g.axis] = t.data[:, j]
+    cols: dict[tuple[str, str], ColumnMap] = {}
+    for (c, sensor), (g, _in_file) in found.items():  # units written in the name (or the C3D's UNITS)
         unit = unit_for(g.quantity, g.unit)
         if unit:
-            cols[key] = ColumnMap(column=g.column, sensor=g.sensor, quantity=g.quantity, axis=g.axis, unit=unit)
-    for (sensor, q, tname), arrays in units_from_values.items():
-        members = [k for k, g in guesses.items() if g.quantity == q and (g.sensor or sensor) == sensor
-                   and k not in cols and (g.sensor or sensor_files.get(_stem(tname))) == sensor]
+            cols[(c, sensor)] = ColumnMap(column=c, sensor=sensor, quantity=g.quantity, axis=g.axis, unit=unit)
+    what = {"gyr": "rad/s, deg/s or counts with their scale", "acc": "m/s^2, g, mg or counts with their scale",
+            "mag": "uT, nT, G or counts with their scale"}
+    for (sensor, q), (tname, axes) in values.items():  # else from the values of the sensor's three axes together
+        members = [k for k, (g, _) in found.items() if k[1] == sensor and g.quantity == q and k not in cols]
         if not members:
             continue
-        if len(arrays) != 3:
-            for k in members:
-                prop.open.append(f"{tname}: {k[0]}: which unit? ({q} of {sensor} has {len(arrays)} axes, not 3)")
-            continue
-        v = np.column_stack(arrays)
-        v = v[np.all(np.isfinite(v), axis=1)]
-        integer = v.size > 0 and bool(np.all(v == np.round(v)))
-        norm = float(np.median(np.linalg.norm(v, axis=1))) if v.size else float("nan")
         unit = scale = None
         why = ""
-        if q == "acc" and math.isfinite(norm):
-            r = _acc_unit(norm, integer)
-            if r:
+        if sorted(axes) == ["x", "y", "z"] and q != "gyr":
+            v = np.column_stack([axes[a] for a in "xyz"])
+            v = v[np.all(np.isfinite(v), axis=1)]
+            integer = v.size > 0 and bool(np.all(v == np.round(v)))
+            norm = float(np.median(np.linalg.norm(v, axis=1))) if v.size else float("nan")
+            r = (_acc_unit(norm, integer) if q == "acc" else None if integer else _mag_unit(norm)) \
+                if math.isfinite(norm) else None
+            if r and q == "acc":
                 unit, per_g, why = r
                 scale = None if per_g is None else 1.0 / per_g
-        elif q == "mag" and math.isfinite(norm) and not integer:
-            r = _mag_unit(norm)
-            if r:
+            elif r:
                 unit, why = r
         for k in members:
-            g = guesses[k]
             if unit is None:
-                what = {"gyr": "rad/s, deg/s or counts with their scale", "acc": "m/s^2, g, mg or counts with their scale",
-                        "mag": "uT, nT, G or counts with their scale"}[q]
-                prop.open.append(f"{tname}: {k[0]}: which unit? (not in the name; {what})")
+                prop.open.append(f"{tname}: {k[0]}: which unit? (not in the name; {what[q]})")
                 continue
-            cols[k] = ColumnMap(column=g.column, sensor=g.sensor, quantity=q, axis=g.axis, unit=unit,
-                                scale=scale, scale_unit="g" if unit == "counts" else None)
-            prop.guessed[k[0]] = why
+            g = found[k][0]
+            cols[k] = ColumnMap(column=k[0], sensor=sensor, quantity=q, axis=g.axis, unit=unit, scale=scale,
+                                scale_unit="g" if unit == "counts" else None)
+            prop.guessed[f"{tname}: {k[0]}"] = why
+    # columns of per-sensor files that read the same in every file: one entry, for any sensor's file
+    by_name: dict[str, list[tuple[str, str]]] = {}
+    for k in cols:
+        if found[k][1]:
+            by_name.setdefault(k[0], []).append(k)
+    for name, keys in by_name.items():
+        first = cols[keys[0]]
+        if all(dataclasses.replace(cols[k], sensor=None) == dataclasses.replace(first, sensor=None) for k in keys):
+            for k in keys:
+                del cols[k]
+            cols[(name, None)] = dataclasses.replace(first, sensor=None)
+    cols.update({(c.column, c.sensor): c for c in base_cols})
     base_time = base.time if base else None
     if base_time and (base_time.column or base_time.rate_hz):
         time = base_time

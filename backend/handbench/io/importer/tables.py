@@ -152,7 +152,11 @@ def read_table(path: str | Path, name: str) -> Table:
     out = np.empty((len(df), len(s.columns)), dtype=np.float64)
     for j, c in enumerate(s.columns):
         col = df[c]
-        if col.dtype == object:
+        if pd.api.types.is_bool_dtype(col):
+            issues.append(ImportIssue(name, c[:60], "holds true/false values, not numbers"))
+            continue
+        if not pd.api.types.is_numeric_dtype(col):  # text (object or pandas' string dtype)
+            col = col.astype(object)
             conv = pd.to_numeric(col.str.replace(",", ".", regex=False) if s.decimal == "," else col, errors="coerce")
             bad = conv.isna() & col.notna()
             if bad.any():
@@ -161,9 +165,6 @@ def read_table(path: str | Path, name: str) -> Table:
                                                         f"{str(col.iloc[row])[:30]!r}"))
                 continue
             col = conv
-        if col.dtype == bool:
-            issues.append(ImportIssue(name, c[:60], "holds true/false values, not numbers"))
-            continue
         out[:, j] = col.to_numpy(dtype=np.float64, na_value=np.nan)
     if issues:
         raise ImporterError(issues[:20])
