@@ -34,12 +34,16 @@ MAG_PER_COUNT_UT = 9830.4 / 32768
 
 @pytest.fixture(scope="module")
 def original():
-    """The sample's first three recordings (the calibrations), cut to ``SECONDS``, in SI units."""
+    return originals(SECONDS)
+
+
+def originals(seconds: float) -> dict:
+    """The sample's first three recordings (the calibrations), cut to ``seconds``, in SI units."""
     s = load_session(SAMPLE_SESSION, read_vicon=False)
     out = {}
     for r in s.recordings[:3]:
         g = r.glove
-        n = int(SECONDS * g.gyr_rate_hz)
+        n = int(seconds * g.gyr_rate_hz)
         k = int(g.gyr_rate_hz // g.acc_rate_hz)
         out[r.id] = {"t": g.t_s[:n], "gyr": g.gyr_rad_s[:, :n], "acc": g.acc_m_s2[:, :n // k],
                      "mag": g.mag_uT[:, :n // k], "has_mag": g.has_mag, "k": k, "kind": r.kind,
@@ -50,6 +54,31 @@ def original():
 def _events_csv(path, events):
     pd.DataFrame([{"name": e.name, "start_s": e.start_s, "end_s": e.end_s, "label": e.label or "",
                    "trial": "" if e.trial is None else e.trial} for e in events]).to_csv(path, index=False)
+
+
+def write_per_sensor(original, src):
+    """One folder per recording, one ';'-separated, decimal-comma file per sensor (``H_IM.csv``),
+    ``Time (ms)``, deg/s, g and µT in the column names, the columns in reverse alphabetical order,
+    the accelerometer on every other row, and ``events.csv``."""
+    for rid, o in original.items():
+        d = src / rid
+        d.mkdir(parents=True)
+        n, k = o["t"].size, o["k"]
+        for si, s in enumerate(SENSORS):
+            cols = {"Time (ms)": o["t"] * 1000.0}
+            for a, ax in enumerate("XYZ"):
+                acc = np.full(n, np.nan)
+                acc[::k] = o["acc"][si, :, a] / G
+                cols[f"Acc{ax} (g)"] = acc
+                cols[f"Gyro{ax} (deg/s)"] = np.degrees(o["gyr"][si, :, a])
+                if o["has_mag"][si]:
+                    mag = np.full(n, np.nan)
+                    mag[::k] = o["mag"][si, :, a]
+                    cols[f"Mag{ax} [µT]"] = mag
+            order = ["Time (ms)"] + sorted(c for c in cols if c != "Time (ms)")[::-1]
+            pd.DataFrame(cols)[order].to_csv(d / f"{s}.csv", index=False, sep=";", decimal=",", float_format="%.17g")
+        _events_csv(d / "events.csv", o["events"])
+    return src
 
 
 def _assert_same(session_dir, original, *, gyr_step=1, atol=1e-12, rtol=0.0):
@@ -78,25 +107,7 @@ def test_per_sensor_files_semicolons_decimal_comma_ms_deg_g(original, tmp_path):
     """One folder per recording, one file per sensor named by the hand model, columns in another
     order than handbench's, ``Time (ms)``, deg/s, g and µT written in the names, ';' and ','
     decimals as a European spreadsheet writes them, the accelerometer on every other row."""
-    src = tmp_path / "S07"
-    for rid, o in original.items():
-        d = src / rid
-        d.mkdir(parents=True)
-        n, k = o["t"].size, o["k"]
-        for si, s in enumerate(SENSORS):
-            cols = {"Time (ms)": o["t"] * 1000.0}
-            for a, ax in enumerate("ZYX"[::-1]):
-                acc = np.full(n, np.nan)
-                acc[::k] = o["acc"][si, :, a] / G
-                cols[f"Acc{ax} (g)"] = acc
-                cols[f"Gyro{ax} (deg/s)"] = np.degrees(o["gyr"][si, :, a])
-                if o["has_mag"][si]:
-                    mag = np.full(n, np.nan)
-                    mag[::k] = o["mag"][si, :, a]
-                    cols[f"Mag{ax} [µT]"] = mag
-            order = ["Time (ms)"] + sorted(c for c in cols if c != "Time (ms)")[::-1]
-            pd.DataFrame(cols)[order].to_csv(d / f"{s}.csv", index=False, sep=";", decimal=",", float_format="%.17g")
-        _events_csv(d / "events.csv", o["events"])
+    src = write_per_sensor(original, tmp_path / "S07")
     out, mapping, proposal = import_folder(src, tmp_path / "session", detect=True, hand_length_m=0.1954)
     assert proposal.open == [] and proposal.guessed == {}  # every unit was in the names
     assert mapping.time.column == "Time (ms)" and mapping.time.unit == "ms"

@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse
 from handbench import __version__
 from handbench.api.errors import ErrorBody, install_error_handlers
 from handbench.api.jobs import Jobs
-from handbench.api.routes import exports, filters, optimisations, runs, sessions, studies, tune, viewer
+from handbench.api.routes import exports, filters, imports, optimisations, runs, sessions, studies, tune, viewer
 from handbench.api.security import Guard, allowed_hosts
 from handbench.api.settings import Settings, check_exposure
 from handbench.api.storage import Store
@@ -45,7 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.viewers = Viewers(app.state.jobs)
     install_error_handlers(app)
     for r in (sessions.router, runs.router, tune.router, studies.router, optimisations.router, viewer.router,
-              filters.router, exports.router):
+              filters.router, exports.router, imports.router):
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"])
@@ -84,7 +84,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # outermost: Host allow-list, cross-site refusal, body limits, security headers
     app.add_middleware(Guard, hosts=allowed_hosts(settings.allowed_hosts, settings.host),
                        trusted_origins=(settings.cors_origin,) if settings.cors_origin else (),
-                       max_upload_bytes=settings.max_upload_mb * 1024 * 1024, max_body_bytes=settings.max_body_kb * 1024)
+                       max_upload_bytes=settings.max_upload_mb * 1024 * 1024, max_body_bytes=settings.max_body_kb * 1024,
+                       upload_paths=("/api/sessions", "/api/imports"))
     dist = settings.frontend_dir or FRONTEND_DIST
     if (dist / "index.html").is_file():  # the dashboard, after every API route
         from fastapi.staticfiles import StaticFiles

@@ -380,3 +380,91 @@ class OptimisationResult(BaseModel):
     table_ii_paper: list[TableRow] = Field(description="empty when only one filter was optimised")
     table_ii_tuned: list[TableRow]
     figures: dict[str, dict] = Field(description="plotly figures: the error surface (or curve) per filter")
+
+
+# ---- importing a glove's own recordings (routes/imports.py; docs/bring-your-own-glove.md) ---------------
+
+class ImportColumn(BaseModel):
+    """One column of the mapping: ``sensor`` null = the sensor of the file it is in (``sensor_files``)."""
+    column: str = Field(..., min_length=1, max_length=200)
+    sensor: str | None = None
+    quantity: Literal["gyr", "acc", "mag"]
+    axis: Literal["x", "y", "z"]
+    unit: str = Field(..., description="gyr: rad/s, deg/s; acc: m/s^2, g, mg, mm/s^2; mag: uT, nT, mT, T, G, mG; or "
+                                       "counts (SI = (raw − offset) · scale · scale_unit)")
+    scale: float | None = None
+    scale_unit: str | None = None
+    offset: float | None = None
+
+
+class ImportTime(BaseModel):
+    column: str | None = Field(None, description="the time column (null: every row at rate_hz)")
+    unit: Literal["s", "ms", "us", "ns"] = "s"
+    rate_hz: float | None = None
+
+
+class ImportRates(BaseModel):
+    gyr_hz: float | None = Field(None, description="the gyroscope's rate (null: measured from the time column)")
+    acc_hz: float | None = Field(None, description="the accelerometer's and magnetometer's rate")
+
+
+class ImportMapping(BaseModel):
+    """The mapping as saved in JSON (``handbench import --mapping``)."""
+    format: Literal["handbench-import-mapping"] = "handbench-import-mapping"
+    version: Literal[1] = 1
+    time: ImportTime = Field(default_factory=ImportTime)
+    rates: ImportRates = Field(default_factory=ImportRates)
+    sensor_files: dict[str, str] = Field(default_factory=dict, description="file name (no extension) → sensor")
+    columns: list[ImportColumn] = Field(default_factory=list, max_length=4096)
+    kinds: dict[str, str] = Field(default_factory=dict, description="recording id → kind")
+
+
+class ImportRecording(BaseModel):
+    id: str
+    kind: str | None = Field(None, description="from the mapping or the recording's name; null: to be given")
+    files: list[str]
+    c3d: str | None = None
+    events: str | None = None
+
+
+class ImportProposal(BaseModel):
+    """What the server read in an uploaded folder and the mapping it proposes."""
+    id: str
+    folder: str
+    recordings: list[ImportRecording]
+    mapping: ImportMapping
+    open: list[str] = Field(default_factory=list, description="what the mapping does not say yet, each naming its file")
+    guessed: dict[str, str] = Field(default_factory=dict, description="'file: column' → why its unit was taken from "
+                                                                      "the values")
+    ignored: list[str] = Field(default_factory=list, description="'file: column' not mapped")
+    columns_by_file: dict[str, list[str]] = Field(default_factory=dict)
+    sensors: list[str] = Field(default_factory=list, description="the hand model's sensor names")
+    kinds: list[str] = Field(default_factory=list, description="the recording kinds")
+    units: dict[str, list[str]] = Field(default_factory=dict, description="each quantity's units besides counts")
+
+
+class ImportRequest(BaseModel):
+    mapping: ImportMapping
+    subject: str = Field(..., min_length=1, max_length=128)
+    hand_length_m: float = Field(..., ge=0.10, le=0.30, description="wrist crease to middle fingertip")
+    kinds: dict[str, str] = Field(default_factory=dict, description="recording id → kind (besides the mapping's)")
+
+
+class CheckRecording(BaseModel):
+    id: str
+    kind: str
+    duration_s: float
+    events: int
+    gyr_rate_hz: float
+    acc_rate_hz: float
+    imperfect: str = ""
+    vicon_markers: int | None = None
+
+
+class ImportResult(BaseModel):
+    """The stored session and ``handbench check``'s report on it (``check_text``: its lines)."""
+    session: SessionInfo
+    valid: bool
+    recordings: list[CheckRecording]
+    check_text: list[str]
+    mapping: ImportMapping

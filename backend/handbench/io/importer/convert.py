@@ -414,6 +414,7 @@ def write_session(root: Path, recs: list[SourceRecording], tables: dict[str, lis
         kinds[r.id] = kind
     if issues:
         raise ImporterError(issues)
+    recs = sorted(recs, key=lambda r: (RECORDING_KINDS.index(kinds[r.id]), r.id))  # the protocol's order
     converted = {}
     for r in recs:
         converted[r.id] = _convert_recording(r.id, tables[r.id], mapping, sensors, issues)

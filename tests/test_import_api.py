@@ -1,0 +1,115 @@
+"""The import routes: a folder of a glove's per-sensor files uploaded as a browser sends it, the
+proposed mapping, the confirmed session stored and checked (its samples equal the originals);
+hostile uploads (a path out of the folder, an upload over the limit, a cell that is no number,
+a wrong mapping, another site's form) are refused with a 4xx naming the problem."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from test_import import originals, write_per_sensor
+
+from handbench.api.app import create_app
+from handbench.api.settings import Settings
+from handbench.io.session import load_session
+
+
+@pytest.fixture(scope="module")
+def original():
+    return originals(3.0)
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    app = create_app(Settings(data_dir=tmp_path_factory.mktemp("data"), import_sample=False, max_upload_mb=20))
+    with TestClient(app, base_url="http://localhost") as c:
+        yield c
+
+
+def _files(folder):
+    """A browser's folder upload: every file named by its path, the folder's own name first."""
+    return [("files", (p.relative_to(folder.parent).as_posix(), p.read_bytes(), "text/csv"))
+            for p in sorted(folder.rglob("*")) if p.is_file()]
+
+
+def test_upload_propose_confirm(client, original, tmp_path):
+    src = write_per_sensor(original, tmp_path / "S07")
+    (src / "notes.docx").write_bytes(b"not read")
+    r = client.post("/api/imports", files=_files(src))
+    assert r.status_code == 201, r.text
+    p = r.json()
+    assert p["folder"] == "S07" and p["open"] == [] and p["guessed"] == {}
+    assert {x["id"]: x["kind"] for x in p["recordings"]} == {rid: o["kind"] for rid, o in original.items()}
+    assert {k: v for k, v in p["mapping"]["time"].items() if v is not None} == {"column": "Time (ms)", "unit": "ms"}
+    assert len(p["mapping"]["columns"]) == 9 and all(c["sensor"] is None for c in p["mapping"]["columns"])
+    assert p["columns_by_file"]["sensor_calibration/H_IM.csv"][0] == "Time (ms)"
+    # the saved mapping, uploaded again, proposes the same
+    again = client.post(f"/api/imports/{p['id']}/proposal", json=p["mapping"])
+    assert again.status_code == 200 and again.json()["mapping"] == p["mapping"]
+    # a wrong unit on the page: 422 naming the column
+    bad = json.loads(json.dumps(p["mapping"]))
+    bad["columns"][0]["unit"] = "furlong/s"
+    r = client.post(f"/api/imports/{p['id']}/session", json={"mapping": bad, "subject": "S07", "hand_length_m": 0.19})
+    assert r.status_code == 422 and "unit 'furlong/s' is not a" in r.json()["message"]
+    r = client.post(f"/api/imports/{p['id']}/session", json={"mapping": p["mapping"], "subject": "S07",
+                                                              "hand_length_m": 0.1954})
+    assert r.status_code == 201, r.text
+    res = r.json()
+    assert res["valid"] is True and res["check_text"][-1] == "valid"
+    assert [x["id"] for x in res["recordings"]] == list(original)
+    assert res["mapping"]["kinds"] == {rid: o["kind"] for rid, o in original.items()}
+    sid = res["session"]["id"]
+    assert any(s["id"] == sid for s in client.get("/api/sessions").json())
+    stored = load_session(client.app.state.store.session_dir(sid))
+    for rec in stored.recordings:
+        np.testing.assert_allclose(rec.glove.gyr_rad_s, original[rec.id]["gyr"], atol=1e-12)
+        np.testing.assert_allclose(rec.glove.acc_m_s2, original[rec.id]["acc"], atol=1e-12)
+    # the upload is gone once imported
+    assert client.post(f"/api/imports/{p['id']}/proposal", json=p["mapping"]).status_code == 404
+
+
+def test_hostile_uploads(client, original, tmp_path):
+    row = "t,gx [deg/s],gy [deg/s],gz [deg/s],ax [g],ay [g],az [g]\n" + "".join(
+        f"{i / 100},{i},0,0,1,0,0\n" for i in range(40))
+    r = client.post("/api/imports", files=[("files", ("glove/../../../etc/H_IM.csv", row.encode(), "text/csv"))])
+    assert r.status_code == 422 and r.json()["code"] == "unsafe_path"
+    r = client.post("/api/imports", files=[("files", ("/etc/H_IM.csv", row.encode(), "text/csv"))])
+    assert r.status_code == 422 and r.json()["code"] == "unsafe_path"
+    r = client.post("/api/imports", files=[("files", ("g/a.csv", row.encode(), "text/csv")),
+                                           ("files", ("g/a.csv", row.encode(), "text/csv"))])
+    assert r.status_code == 422 and "sent twice" in r.json()["message"]
+    r = client.post("/api/imports", files=[("files", ("g/readme.md", b"# hi", "text/plain"))])
+    assert r.status_code == 422 and "no .csv, .tsv, .txt or .c3d" in r.json()["message"]
+    broken = row.replace("\n5,", "\n5x,", 1).replace("0.05,5,", "0.05,5°,")
+    r = client.post("/api/imports", files=[("files", ("S1/static_grasps/H_IM.csv", broken.encode(), "text/csv"))])
+    assert r.status_code == 422
+    assert r.json()["message"] == "static_grasps/H_IM.csv: gx [deg/s]: holds a value that is not a number at data row 6: '5°'"
+    # over the upload limit (20 MB here): refused from Content-Length before it is read
+    big = b"t,gx\n" + b"0.0,1.0\n" * (3 * 1024 * 1024)
+    r = client.post("/api/imports", files=[("files", ("S1/r/H_IM.csv", big, "text/csv"))])
+    assert r.status_code == 413
+    # a mapping that is not one
+    r = client.post("/api/imports", files=[("files", ("S1/static_grasps/H_IM.csv", row.encode(), "text/csv")),
+                                           ("mapping", ("m.json", b'{"format": "x", "columns": []}', "application/json"))])
+    assert r.status_code == 422 and "m.json: format: must be 'handbench-import-mapping'" in r.json()["message"]
+    r = client.post("/api/imports/0123456789ab/proposal", json={"columns": []})
+    assert r.status_code == 404 and "no import '0123456789ab'" in r.json()["message"]
+    for bad in ("..%2F..%2Fsessions", "x" * 12, "..", "0123456789ab%00"):  # never a path: no such import
+        assert client.post(f"/api/imports/{bad}/proposal", json={"columns": []}).status_code in (404, 405)
+    # another site's form may not post here
+    r = client.post("/api/imports", files=[("files", ("S1/a/H_IM.csv", row.encode(), "text/csv"))],
+                    headers={"Sec-Fetch-Site": "cross-site"})
+    assert r.status_code == 403
+    # an out-of-range hand length and an unknown kind
+    ok = client.post("/api/imports", files=[("files", ("S1/static_grasps/H_IM.csv", row.encode(), "text/csv"))])
+    assert ok.status_code == 201, ok.text
+    m = ok.json()["mapping"]
+    r = client.post(f"/api/imports/{ok.json()['id']}/session", json={"mapping": m, "subject": "S1", "hand_length_m": 1.9})
+    assert r.status_code == 422 and r.json()["field"] == "hand_length_m"
+    r = client.post(f"/api/imports/{ok.json()['id']}/session",
+                    json={"mapping": m, "subject": "S1", "hand_length_m": 0.19, "kinds": {"static_grasps": "yoga"}})
+    assert r.status_code == 422 and "unknown kind 'yoga'" in r.json()["message"]
+    assert client.delete(f"/api/imports/{ok.json()['id']}").status_code == 204
