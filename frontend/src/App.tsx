@@ -2,6 +2,7 @@ import { useEffect, useState } from "react";
 import { api } from "./api/client";
 import { learnFilters } from "./lib/algorithms";
 import { Dashboard } from "./pages/Dashboard";
+import { ImportPage } from "./pages/Import";
 import { SessionsPage } from "./pages/Sessions";
 import { StudyPage } from "./pages/Study";
 
@@ -33,12 +34,14 @@ export function App() {
   const hash = useHash();
   useFilters();
   const session = /^#\/session\/([\w-]+)/.exec(hash)?.[1];
-  const page = session ? <Dashboard key={session} sessionId={session} /> : hash.startsWith("#/study") ? <StudyPage /> : <SessionsPage />;
+  const page = session ? <Dashboard key={session} sessionId={session} /> : hash.startsWith("#/study") ? <StudyPage />
+    : hash.startsWith("#/import") ? <ImportPage /> : <SessionsPage />;
   return (
     <>
       <nav className="top">
         <a href="#/" className="brand">handbench</a>
-        <a href="#/" aria-current={!session && !hash.startsWith("#/study") ? "page" : undefined}>Sessions</a>
+        <a href="#/" aria-current={!session && !hash.startsWith("#/study") && !hash.startsWith("#/import") ? "page" : undefined}>Sessions</a>
+        <a href="#/import" aria-current={hash.startsWith("#/import") ? "page" : undefined}>Import</a>
         <a href="#/study" aria-current={hash.startsWith("#/study") ? "page" : undefined}>Study</a>
       </nav>
       {page}

@@ -13,6 +13,10 @@ export type FilterInfo = Schemas["FilterInfo"];
 export type StudyInfo = Schemas["StudyInfo"];
 export type ApiErrorBody = Schemas["ErrorBody"];
 export type ExportRequestBody = Schemas["ExportRequest"];
+export type ImportProposal = Schemas["ImportProposal"];
+export type ImportMapping = Schemas["ImportMapping"];
+export type ImportColumn = Schemas["ImportColumn"];
+export type ImportResult = Schemas["ImportResult"];
 
 const TOKEN_KEY = "handbench-token";
 
@@ -55,9 +59,25 @@ export function uploadSession(
   const form = new FormData();
   if (parts.zip) form.append("file", parts.zip, parts.zip.name);
   for (const f of parts.files ?? []) form.append("files", f.file, f.path);
+  return postForm<SessionInfo>("/api/sessions", form, onProgress);
+}
+
+/** Upload a folder of a glove's recordings (and, optionally, a saved mapping) for import: the
+ *  server answers with what it found and the mapping it proposes. */
+export function uploadImport(files: { file: File; path: string }[], mapping: File | null,
+  onProgress: (fraction: number) => void): Promise<ImportProposal> {
+  const form = new FormData();
+  for (const f of files) form.append("files", f.file, f.path);
+  if (mapping) form.append("mapping", mapping, mapping.name);
+  return postForm<ImportProposal>("/api/imports", form, onProgress);
+}
+
+/** POST a multipart form with upload progress; resolves with the 201's body, rejects with the
+ *  service's message. */
+function postForm<T>(url: string, form: FormData, onProgress: (fraction: number) => void): Promise<T> {
   return new Promise((resolve, reject) => {
     const xhr = new XMLHttpRequest();
-    xhr.open("POST", "/api/sessions");
+    xhr.open("POST", url);
     for (const [k, v] of Object.entries(authHeaders())) xhr.setRequestHeader(k, v);
     xhr.upload.onprogress = (e) => e.lengthComputable && onProgress(e.loaded / e.total);
     xhr.onload = () => {
@@ -67,12 +87,17 @@ export function uploadSession(
       } catch {
         /* not JSON */
       }
-      if (xhr.status === 201) resolve(body as SessionInfo);
+      if (xhr.status === 201) resolve(body as T);
       else reject(new Error(errorText(body, `upload failed (HTTP ${xhr.status})`)));
     };
     xhr.onerror = () => reject(new Error("upload failed: the service is not reachable"));
     xhr.send(form);
   });
+}
+
+/** Save text as a download (a mapping's JSON). */
+export function saveText(text: string, filename: string, type = "application/json"): void {
+  saveBlob(new Blob([text], { type }), filename);
 }
 
 /** Follow a run's server-sent progress events until it ends (fetch-based, so the token travels). */

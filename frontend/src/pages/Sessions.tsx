@@ -113,6 +113,10 @@ export function SessionsPage() {
           {...({ webkitdirectory: "", directory: "" } as Record<string, string>)}
           onChange={(e) => send(classify(Array.from(e.target.files ?? []).map((f) => ({ file: f, path: f.webkitRelativePath || f.name }))))} />
       </section>
+      <p className="muted">
+        A glove's own recordings (CSV/TSV as its logger writes them, or a C3D with IMU analog channels)?{" "}
+        <a href="#/import" data-testid="import-link">Import them</a> into a session.
+      </p>
       {upload !== null && <Progress label="upload" fraction={upload} testId="upload-progress" />}
       {run && run.status !== "done" && (
         <Progress label={`processing: ${run.step}`} fraction={run.progress} testId="run-progress" />
