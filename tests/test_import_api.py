@@ -54,6 +54,7 @@ def test_upload_propose_confirm(client, original, tmp_path):
     bad["columns"][0]["unit"] = "furlong/s"
     r = client.post(f"/api/imports/{p['id']}/session", json={"mapping": bad, "subject": "S07", "hand_length_m": 0.19})
     assert r.status_code == 422 and "unit 'furlong/s' is not a" in r.json()["message"]
+    assert client.get(f"/api/imports/{p['id']}/progress").status_code == 404  # not being written
     r = client.post(f"/api/imports/{p['id']}/session", json={"mapping": p["mapping"], "subject": "S07",
                                                               "hand_length_m": 0.1954})
     assert r.status_code == 201, r.text

@@ -95,7 +95,9 @@ def test_import_page(service, tmp_path):
         assert saved.kinds == {rid: o["kind"] for rid, o in original.items()}
 
         page.get_by_test_id("import-confirm").click()
+        page.get_by_test_id("import-write-progress").wait_for()  # the service's steps while it writes
         page.get_by_test_id("import-result").wait_for(timeout=120000)
+        assert page.get_by_test_id("import-write-progress").count() == 0
         text = page.get_by_test_id("check-result").inner_text()
         assert text.splitlines()[-1] == "valid" and "session S09: hand length 0.195 m" in text
         page.screenshot(path=str(ARTIFACTS / "import.png"), full_page=True)

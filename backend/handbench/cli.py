@@ -119,6 +119,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from handbench.io.importer import ImporterError, Mapping, discover, import_folder
+    from handbench.io.importer.convert import list_files
     from handbench.model.hand import load_hand_model
 
     if args.mapping is None and not args.detect:
@@ -138,9 +139,8 @@ def _cmd_import(args: argparse.Namespace) -> int:
     src = Path(args.source)
     if not src.is_dir():
         raise ValueError(f"{src}: no such folder")
-    files = [p.relative_to(src).as_posix() for p in src.rglob("*") if p.is_file() and len(p.relative_to(src).parts) <= 2]
     try:
-        n = len(discover(files, folder_name=src.name, sensor_files=mapping.sensor_files if mapping else {},
+        n = len(discover(list_files(src), folder_name=src.name, sensor_files=mapping.sensor_files if mapping else {},
                          sensors=load_hand_model().sensor_names))
     except ImporterError as e:
         return _print_import_error(args.source, e)

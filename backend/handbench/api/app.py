@@ -43,6 +43,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.store = Store(settings.data_dir)
     app.state.jobs = Jobs(app.state.store, settings.scheduler)
     app.state.viewers = Viewers(app.state.jobs)
+    app.state.import_progress = {}  # import id → {step, progress} while its session is written (routes/imports.py)
     install_error_handlers(app)
     for r in (sessions.router, runs.router, tune.router, studies.router, optimisations.router, viewer.router,
               filters.router, exports.router, imports.router):

@@ -461,6 +461,11 @@ class CheckRecording(BaseModel):
     vicon_markers: int | None = None
 
 
+class ImportProgress(BaseModel):
+    step: str
+    progress: float = Field(..., ge=0, le=1)
+
+
 class ImportResult(BaseModel):
     """The stored session and ``handbench check``'s report on it (``check_text``: its lines)."""
     session: SessionInfo

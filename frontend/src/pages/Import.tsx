@@ -24,6 +24,7 @@ export function ImportPage() {
   const [subject, setSubject] = useState("");
   const [handLength, setHandLength] = useState("");
   const [result, setResult] = useState<ImportResult | null>(null);
+  const [writing, setWriting] = useState<{ step: string; progress: number } | null>(null);
 
   const learn = (p: ImportProposal) => {
     setProp(p);
@@ -70,10 +71,23 @@ export function ImportPage() {
     setError(null);
     setBusy("writing the session and checking it…");
     const given = Object.fromEntries(Object.entries(kinds).filter((e): e is [string, string] => !!e[1]));
+    // the service reports each step while it writes: read it until the answer comes
+    let writingDone = false;
+    setWriting({ step: "starting", progress: 0 });
+    const follow = (async () => {
+      while (!writingDone) {
+        await new Promise((r) => setTimeout(r, 300));
+        const { data: p } = await api.GET("/api/imports/{import_id}/progress", { params: { path: { import_id: prop.id } } });
+        if (p && !writingDone) setWriting(p);
+      }
+    })();
     const { data, error } = await api.POST("/api/imports/{import_id}/session", {
       params: { path: { import_id: prop.id } },
       body: { mapping, subject: subject.trim(), hand_length_m: Number(handLength), kinds: given },
     });
+    writingDone = true;
+    await follow;
+    setWriting(null);
     setBusy(null);
     if (error || !data) return setError(errorText(error));
     setResult(data);
@@ -109,6 +123,7 @@ export function ImportPage() {
       </section>
       {upload !== null && <Progress label="upload" fraction={upload} testId="import-progress" />}
       {busy && <p className="muted" role="status" data-testid="import-busy">{busy}</p>}
+      {writing && <Progress label={`importing: ${writing.step}`} fraction={writing.progress} testId="import-write-progress" />}
       {error && <p className="error" role="alert" data-testid="import-error">{error}</p>}
 
       {prop && mapping && (

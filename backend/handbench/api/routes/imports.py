@@ -20,6 +20,7 @@ from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import (
     CheckRecording,
     ImportMapping,
+    ImportProgress,
     ImportProposal,
     ImportRecording,
     ImportRequest,
@@ -186,7 +187,7 @@ async def repropose(request: Request, import_id: str, body: ImportMapping) -> Im
 
 
 @router.post("/{import_id}/session", response_model=ImportResult, status_code=201,
-             responses=error_responses(400, 404, 413, 422, 507))
+             responses=error_responses(400, 404, 409, 413, 422, 507))
 async def confirm_import(request: Request, import_id: str, body: ImportRequest) -> ImportResult:
     """Write the session from the staged folder with ``body.mapping``, store it like an upload and
     answer with ``handbench check``'s report; the upload is then dropped."""
@@ -205,22 +206,35 @@ async def confirm_import(request: Request, import_id: str, body: ImportRequest) 
             raise ApiError(422, "invalid_import", f"{rid[:60]}: unknown kind {kind[:40]!r}; one of "
                                                   f"{', '.join(RECORDING_KINDS)}", "kinds")
 
+    progress = request.app.state.import_progress
+
     def work():
         meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
         recs = discover(meta["files"], folder_name=meta["folder"], sensor_files=mapping.sensor_files,
                         sensors=load_hand_model().sensor_names)
-        tables = read_sources(folder / "src", recs)
+        total, done = 3 * len(recs) + 2, [0]
+
+        def step(what: str) -> None:
+            done[0] += 1
+            progress[import_id] = {"step": what, "progress": min(done[0] / total, 1.0)}
+
+        tables = read_sources(folder / "src", recs, progress=step)
         out = folder / "session"
         shutil.rmtree(out, ignore_errors=True)
         write_session(folder / "src", recs, tables, mapping, out, subject=body.subject,
-                      hand_length_m=body.hand_length_m, kinds=body.kinds)
+                      hand_length_m=body.hand_length_m, kinds=body.kinds, progress=step)
         from handbench.io.importer import guess_kind
 
         kinds = {r.id: {**mapping.kinds, **body.kinds}.get(r.id) or guess_kind(r.id) for r in recs}
         sid = import_session(store, out, name="the imported session")
+        step("stored; checking")
         doc = check_session(store.session_dir(sid))
+        step("checked")
         return sid, doc, kinds
 
+    if import_id in progress:
+        raise ApiError(409, "busy", f"import {import_id} is being written already", "import_id")
+    progress[import_id] = {"step": "starting", "progress": 0.0}
     try:
         sid, doc, kinds = await run_in_threadpool(work)
     except ImporterError as e:
@@ -229,6 +243,8 @@ async def confirm_import(request: Request, import_id: str, body: ImportRequest) 
         if e.errno in (errno.ENOSPC, errno.EFBIG):
             raise ApiError(507, "disk_full", NO_ROOM, "files") from None
         raise
+    finally:
+        progress.pop(import_id, None)
     shutil.rmtree(folder, ignore_errors=True)
     saved = body.mapping.model_copy(update={"kinds": kinds})
     recs = [CheckRecording(id=r["id"], kind=r["kind"], duration_s=r["duration_s"], events=r["events"],
@@ -237,6 +253,15 @@ async def confirm_import(request: Request, import_id: str, body: ImportRequest) 
                            vicon_markers=r["vicon"]["markers"] if "vicon" in r else None) for r in doc["recordings"]]
     return ImportResult(session=SessionInfo(**store.session(sid)), valid=doc["valid"], recordings=recs,
                         check_text=check_lines(doc), mapping=saved)
+
+
+@router.get("/{import_id}/progress", response_model=ImportProgress, responses=error_responses(400, 404))
+def import_progress(request: Request, import_id: str) -> ImportProgress:
+    """How far the confirmed import of this upload is (while ``POST …/session`` runs; 404 before and after)."""
+    state = request.app.state.import_progress.get(import_id) if _ID.match(import_id or "") else None
+    if state is None:
+        raise ApiError(404, "not_found", f"no import {import_id[:40]!r} is being written", "import_id")
+    return ImportProgress(**state)
 
 
 @router.delete("/{import_id}", status_code=204, responses=error_responses(400, 404))

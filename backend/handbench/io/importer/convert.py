@@ -25,7 +25,7 @@ from handbench.io.importer.tables import TABLE_SUFFIXES, Table, read_c3d_table, 
 from handbench.io.session import RECORDING_KINDS
 from handbench.io.stream import StreamReport, place_on_grid
 
-__all__ = ["SourceRecording", "discover", "guess_kind", "import_folder", "read_sources", "write_session"]
+__all__ = ["SourceRecording", "discover", "guess_kind", "import_folder", "list_files", "read_sources", "write_session"]
 
 MAX_RECORDINGS = 64
 MAX_FILES = 2000
@@ -490,6 +490,25 @@ def _safe(rec_id: str) -> str:
     return name[:100]
 
 
+def list_files(src: str | Path) -> list[str]:
+    """The files at the top of ``src`` and one folder down (relative, ``/``-separated); symlinks
+    are not followed (a link out of the folder is not read)."""
+    src = Path(src)
+    if not src.is_dir():
+        raise ImporterError([ImportIssue(str(src), "", "no such folder")])
+    out = []
+    for p in sorted(src.iterdir()):
+        if p.is_symlink():
+            continue
+        if p.is_file():
+            out.append(p.name)
+        elif p.is_dir():
+            out += [f"{p.name}/{q.name}" for q in sorted(p.iterdir()) if q.is_file() and not q.is_symlink()]
+        if len(out) > MAX_FILES:
+            raise ImporterError([ImportIssue(src.name, "", f"more than {MAX_FILES} files")])
+    return out
+
+
 def import_folder(src: str | Path, out: str | Path, *, mapping: Mapping | None = None, detect: bool = False,
                   subject: str | None = None, hand_length_m: float, kinds: dict[str, str] | None = None,
                   progress: Callable[[str], None] | None = None) -> tuple[Path, Mapping, Proposal | None]:
@@ -499,11 +518,8 @@ def import_folder(src: str | Path, out: str | Path, *, mapping: Mapping | None =
     from handbench.model.hand import load_hand_model
 
     src = Path(src)
-    if not src.is_dir():
-        raise ImporterError([ImportIssue(str(src), "", "no such folder")])
     sensors = load_hand_model().sensor_names
-    files = [p.relative_to(src).as_posix() for p in sorted(src.rglob("*")) if p.is_file() and not p.is_symlink()
-             and len(p.relative_to(src).parts) <= 2]
+    files = list_files(src)
     recs = discover(files, folder_name=src.name, sensor_files=mapping.sensor_files if mapping else {}, sensors=sensors)
     tables = read_sources(src, recs, progress=progress)
     proposal = None
