@@ -384,3 +384,22 @@ def test_broken_inputs_get_errors_naming_file_and_column(tmp_path):
     assert r.stdout.strip().endswith("valid")
     r = _cli_import(other, tmp_path / "o7")
     assert r.returncode == 2 and "give --mapping FILE, or --detect" in r.stderr
+
+
+def test_a_sensor_that_starts_late_is_joined_on_the_clock(original, tmp_path):
+    """Per-sensor files whose sensor joined 0.1 s late (its file's first 20 rows absent): the
+    files are joined on their timestamps, so its samples land on their own instants and the
+    loader counts the 20 gyroscope samples it bridged — every other sensor is untouched."""
+    one = {"sensor_calibration": original["sensor_calibration"]}
+    src = write_per_sensor(one, tmp_path / "S07")
+    f = src / "sensor_calibration" / "I_PRX.csv"
+    lines = f.read_text().splitlines(keepends=True)
+    f.write_text(lines[0] + "".join(lines[21:]))
+    out, _, _ = import_folder(src, tmp_path / "session", detect=True, hand_length_m=0.19)
+    g = load_session(out).recording("sensor_calibration").glove
+    o = one["sensor_calibration"]
+    i = SENSORS.index("I_PRX")
+    assert g.stream.gyr_bridged["I_PRX"] == 20 and g.stream.gyr_bridged["H_IM"] == 0
+    np.testing.assert_allclose(g.gyr_rad_s[i, 20:], o["gyr"][i, 20:], atol=1e-12)
+    np.testing.assert_allclose(np.delete(g.gyr_rad_s, i, axis=0), np.delete(o["gyr"], i, axis=0), atol=1e-12)
+    assert np.all(np.isnan(g.acc_m_s2[i, :10])) and np.allclose(g.acc_m_s2[i, 10:], o["acc"][i, 10:], atol=1e-12)
