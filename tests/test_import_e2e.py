@@ -103,6 +103,19 @@ def test_import_page(service, tmp_path):
         page.screenshot(path=str(ARTIFACTS / "import.png"), full_page=True)
         assert errors == []
         page.get_by_role("link", name="Open session S09's dashboard").wait_for()
+
+        # the next recording of the same glove: the folder with the saved mapping, one step to the table
+        mapping_file = tmp_path / "S09-mapping.json"
+        mapping_file.write_bytes(Path(dl.value.path()).read_bytes())
+        page.reload()  # (answered 304: the page's policy must survive it)
+        page.get_by_role("heading", name="Import a glove's recordings").wait_for()
+        page.get_by_test_id("import-folder").set_input_files(str(src))
+        page.get_by_test_id("import-saved-mapping").set_input_files(str(mapping_file))
+        page.get_by_test_id("import-upload").click()
+        page.get_by_test_id("import-columns").wait_for(timeout=60000)
+        assert page.locator("[data-testid=import-columns] tbody tr").count() == 9
+        assert page.get_by_test_id("import-open").count() == 0
+        assert page.get_by_label("kind of sensor_calibration").input_value() == "sensor_calibration"
         browser.close()
     sessions = httpx.get(f"{base}/api/sessions").json()
     assert [s["subject"] for s in sessions] == ["S09"]

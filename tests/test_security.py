@@ -208,6 +208,10 @@ def test_security_headers(client, stored):
     if r.headers.get("content-type", "").startswith("text/html"):  # the dashboard is built
         csp = r.headers["content-security-policy"]
         assert "script-src 'self';" in csp and "frame-ancestors 'none'" in csp and r.headers["x-frame-options"] == "DENY"
+        # a reload answered 304 keeps the page's policy: the browser merges the 304's headers into the
+        # cached page, and "default-src 'none'" there would block the dashboard's own scripts
+        again = client.get("/", headers={"If-None-Match": r.headers["etag"]})
+        assert again.status_code == 304 and again.headers["content-security-policy"] == csp
 
 
 # ---- limits answered by a real server to a real client -----------------------------------------

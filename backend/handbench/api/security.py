@@ -150,7 +150,8 @@ class Guard:
                     return
                 state["started"] = True
                 message = dict(message)
-                message["headers"] = _with_security_headers(message.get("headers", []), csp)
+                message["headers"] = _with_security_headers(message.get("headers", []), csp,
+                                                            not_modified=message.get("status") == 304)
             elif state["over"]:
                 return
             await send(message)
@@ -195,9 +196,11 @@ def _csp_for(path: str) -> str:
     return _CSP_DASHBOARD
 
 
-def _with_security_headers(raw: list, csp: str) -> list:
+def _with_security_headers(raw: list, csp: str, *, not_modified: bool = False) -> list:
+    """``not_modified``: a 304, which has no content type, but whose headers the browser merges into
+    the page it cached — it keeps the page's policy (else a reload of the dashboard is blocked)."""
     have = {k.lower() for k, _ in raw}
-    ctype = next((v for k, v in raw if k.lower() == b"content-type"), b"")
+    ctype = b"text/html" if not_modified else next((v for k, v in raw if k.lower() == b"content-type"), b"")
     out = list(raw)
     extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer"),
              (b"cross-origin-resource-policy", b"same-origin")]
