@@ -403,3 +403,30 @@ def test_a_sensor_that_starts_late_is_joined_on_the_clock(original, tmp_path):
     np.testing.assert_allclose(g.gyr_rad_s[i, 20:], o["gyr"][i, 20:], atol=1e-12)
     np.testing.assert_allclose(np.delete(g.gyr_rad_s, i, axis=0), np.delete(o["gyr"], i, axis=0), atol=1e-12)
     assert np.all(np.isnan(g.acc_m_s2[i, :10])) and np.allclose(g.acc_m_s2[i, 10:], o["acc"][i, 10:], atol=1e-12)
+
+
+def test_a_vicon_c3d_beside_a_wide_file_is_kept_as_the_recordings_markers(tmp_path):
+    """``<id>.csv`` with ``<id>.c3d`` (markers only, no analog channels) beside it: the C3D is the
+    recording's VICON file, byte for byte, and its clock is left to the synchronisation."""
+    import shutil
+
+    s = load_session(SAMPLE_SESSION, read_vicon=False)
+    g = s.recording("circular_pointing").glove
+    n, k = 1000, int(g.gyr_rate_hz // g.acc_rate_hz)
+    cols = {"t [s]": g.t_s[:n]}
+    for si, sen in enumerate(SENSORS):
+        for a, ax in enumerate("xyz"):
+            cols[f"{sen}.gyr_{ax} [rad/s]"] = g.gyr_rad_s[si, :n, a]
+            acc = np.full(n, np.nan)
+            acc[::k] = g.acc_m_s2[si, :n // k, a]
+            cols[f"{sen}.acc_{ax} [m/s^2]"] = acc
+    src = tmp_path / "lab"
+    src.mkdir()
+    pd.DataFrame(cols).to_csv(src / "circular_pointing.csv", index=False, float_format="%.17g")
+    shutil.copyfile(SAMPLE_SESSION / "vicon" / "circular_pointing.c3d", src / "circular_pointing.c3d")
+    out, _, _ = import_folder(src, tmp_path / "session", detect=True, hand_length_m=s.hand_length_m)
+    rec = load_session(out).recording("circular_pointing")
+    assert rec.vicon is not None and len(rec.vicon.labels) == 40 and rec.vicon_sync is None
+    assert (out / rec.vicon_file).read_bytes() == (src / "circular_pointing.c3d").read_bytes()
+    assert not rec.glove.has_mag.any()
+    np.testing.assert_allclose(rec.glove.gyr_rad_s, g.gyr_rad_s[:, :n], atol=1e-12)
