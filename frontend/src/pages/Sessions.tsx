@@ -117,9 +117,6 @@ export function SessionsPage() {
           <a className="button" href="#/import" data-testid="open-import">Import your glove's data</a>
           <a className="button" href="#/study">Compare subjects in a study</a>
         </p>
-        <p className="muted">A glove's own files (CSV/TSV from its logger, or a C3D with IMU analog channels) go through the importer,
-          which maps their columns onto the hand's sensors (docs/bring-your-own-glove.md); a session folder in handbench's
-          format (docs/session-format.md) or its .zip can be dropped below.</p>
       </section>
       <h1>Sessions</h1>
       <section
@@ -139,6 +136,10 @@ export function SessionsPage() {
           {...({ webkitdirectory: "", directory: "" } as Record<string, string>)}
           onChange={(e) => send(classify(Array.from(e.target.files ?? []).map((f) => ({ file: f, path: f.webkitRelativePath || f.name }))))} />
       </section>
+      <p className="muted">
+        A glove's own recordings (CSV/TSV as its logger writes them, or a C3D with IMU analog channels)?{" "}
+        <a href="#/import" data-testid="import-link">Import them</a> into a session.
+      </p>
       {upload !== null && <Progress label="upload" fraction={upload} testId="upload-progress" />}
       {run && run.status !== "done" && (
         <Progress label={`processing: ${run.step}`} fraction={run.progress} testId="run-progress" />
