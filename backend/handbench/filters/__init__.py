@@ -26,8 +26,10 @@ __all__ = ["FILTERS", "PAPER_FILTERS", "BEYOND_PAPER", "SYNC_REFERENCE", "Filter
 
 # the built-in filters: one registration each (the paper's three, then comparators beyond it)
 register(FilterSpec("ekf", "EKF", "#e6b400", EKFParams, ekf, cost=4.0,
+                    streamed="handbench.fused.ekf_angles:ekf_joint_angles",
                     description="7-state extended Kalman filter (Kieliba et al. §II.C.1)"))
 register(FilterSpec("gncf", "GN+CF", "#d62728", GNCFParams, gncf,
+                    streamed="handbench.fused.gncf_angles:gncf_joint_angles",
                     description="Gauss–Newton + complementary filter (Comotti 2011; Kieliba et al. §II.C.2)"))
 register(FilterSpec("madgwick", "Madgwick", "#1f77b4", MadgwickParams, madgwick,
                     streamed="handbench.fused.madgwick_angles:madgwick_joint_angles",

@@ -92,3 +92,73 @@ def integrate(w, x, y, z, gx, gy, gz, hdt, dw, dx, dy, dz):  # pragma: no cover 
     nz = z + hdt * (w * gz + x * gy - y * gx) - dz
     nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
     return nw / nq, nx / nq, ny / nq, nz / nq
+
+
+@njit(cache=True, inline="always")
+def d_rot_t(w, x, y, z, vx, vy, vz):  # pragma: no cover - compiled
+    """:func:`d_rot` as values, row-major ``(∂r₀/∂w, ∂r₀/∂x, ∂r₀/∂y, ∂r₀/∂z, ∂r₁/∂w, …)`` — the
+    same expressions, for code that keeps everything in registers (the SIMD lanes)."""
+    return (2.0 * (w * vx - z * vy + y * vz), 2.0 * (x * vx + y * vy + z * vz),
+            2.0 * (-y * vx + x * vy + w * vz), 2.0 * (-z * vx - w * vy + x * vz),
+            2.0 * (z * vx + w * vy - x * vz), 2.0 * (y * vx - x * vy - w * vz),
+            2.0 * (x * vx + y * vy + z * vz), 2.0 * (w * vx - z * vy + y * vz),
+            2.0 * (-y * vx + x * vy + w * vz), 2.0 * (z * vx + w * vy - x * vz),
+            2.0 * (-w * vx + z * vy - y * vz), 2.0 * (x * vx + y * vy + z * vz))
+
+
+@njit(cache=True, inline="always")
+def chol3_solve(a00, a10, a11, a20, a21, a22, b0, b1, b2):  # pragma: no cover - compiled
+    """:func:`chol_solve_inplace` for a 3×3 system given by its lower triangle, without branches:
+    ``(ok, x0, x1, x2)``; ``ok`` False (and ``x`` meaningless) if it is not positive definite.
+    The operations are the loop's, in its order."""
+    d = a00
+    ok = d > 0.0
+    l00 = math.sqrt(d)
+    l10 = a10 / l00
+    l20 = a20 / l00
+    d = a11 - l10 * l10
+    ok &= d > 0.0
+    l11 = math.sqrt(d)
+    l21 = (a21 - l20 * l10) / l11
+    d = a22 - l20 * l20 - l21 * l21
+    ok &= d > 0.0
+    l22 = math.sqrt(d)
+    y0 = b0 / l00
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    x2 = y2 / l22
+    x1 = (y1 - l21 * x2) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2) / l00
+    return ok, x0, x1, x2
+
+
+@njit(cache=True, inline="always")
+def chol4_solve(a00, a10, a11, a20, a21, a22, a30, a31, a32, a33, b0, b1, b2, b3):  # pragma: no cover - compiled
+    """:func:`chol3_solve` for 4×4: ``(ok, x0, x1, x2, x3)``."""
+    d = a00
+    ok = d > 0.0
+    l00 = math.sqrt(d)
+    l10 = a10 / l00
+    l20 = a20 / l00
+    l30 = a30 / l00
+    d = a11 - l10 * l10
+    ok &= d > 0.0
+    l11 = math.sqrt(d)
+    l21 = (a21 - l20 * l10) / l11
+    l31 = (a31 - l30 * l10) / l11
+    d = a22 - l20 * l20 - l21 * l21
+    ok &= d > 0.0
+    l22 = math.sqrt(d)
+    l32 = (a32 - l30 * l20 - l31 * l21) / l22
+    d = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    ok &= d > 0.0
+    l33 = math.sqrt(d)
+    y0 = b0 / l00
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    y3 = (b3 - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    x3 = y3 / l33
+    x2 = (y2 - l32 * x3) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00
+    return ok, x0, x1, x2, x3

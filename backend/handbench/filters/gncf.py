@@ -28,15 +28,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from handbench.filters._common import FilterResult, prepare_inputs
-from handbench.filters._linalg import chol_solve_inplace, d_rot, integrate, rot
+from handbench.filters._common import FilterResult, Prepared, prepare_inputs
+from handbench.filters._lanes import BLOCK, CAP, lane_sources, lay_out, runs
+from handbench.filters._linalg import chol3_solve, chol4_solve, d_rot_t, integrate, rot
 from handbench.filters.registry import check_gains, gain
 
-__all__ = ["GNCFParams", "gncf"]
+__all__ = ["GNCFParams", "gncf", "Gains", "gains", "initial_state", "advance"]
 
 
 @dataclass(frozen=True)
@@ -75,143 +77,256 @@ def gncf(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *, rat
         raise ValueError(f"params must be GNCFParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
     s, n, _ = p.gyr.shape
-    out_q = np.empty((s, n, 4))
+    out_q = np.empty((s, 4, n))  # component-major, as Madgwick's: the joint-angle kernels read it so
     out_r = np.empty((s, n))
-    _kernel(p.gyr, p.acc, p.mag, p.q0, p.k, p.dt, float(params.alpha), int(params.n_iter), out_q, out_r)
-    q, r = p.finish(out_q, out_r)
+    c = gains(params, p)
+    for sel in runs(s):
+        part = p.sensors(sel)
+        src, pos, n_mag = lane_sources(part)
+        _kernel(part.gyr, part.acc, part.mag, np.ascontiguousarray(part.q0[src].T), src, pos, n_mag, c,
+                out_q[sel], out_r[sel])
+    q, r = p.finish(out_q.transpose(0, 2, 1), out_r)
     b = np.zeros(q.shape[:-1] + (3,))
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="gncf",
                         params=params, estimates_bias=False)
 
 
+# The kernel runs every sensor at once, one SIMD lane per sensor (:mod:`handbench.filters._lanes`:
+# the layout, and why).  Each lane's arithmetic is the scalar step's — the module docstring's
+# three steps, the loops of the Cholesky solves written out — operation for operation, so the
+# results are the same bits as one sensor at a time (tests/test_fast_kernels.py checks this
+# against a plain-Python step).  Where the scalar step branches on one sensor's data the lanes
+# compute both sides and select: no accelerometer sample (no correction), no magnetometer sample
+# (the minimum-norm step), a system that is not positive definite (the iteration stops there).
+
+#: rows of a lane's state (:func:`initial_state`): the fused estimate q̂, this step's gyro
+#: prediction q_ω, the Gauss–Newton iterate n, and whether the iteration is still going
+#: (offsets into the flat state: row r of lane l is ``st[r·CAP + l]``, :data:`handbench.filters._lanes.CAP`)
+QW, QX, QY, QZ, PW, PX, PY, PZ, OW, OX, OY, OZ, ACT = (r * CAP for r in range(13))
+
+
+class Gains(NamedTuple):
+    """The kernel's constants (numba passes a named tuple as one argument)."""
+    k: int  # gyro samples per acc/mag sample
+    dt: float  # gyro period, s
+    alpha: float  # weight of the gyro prediction
+    n_iter: int  # Gauss-Newton iterations
+
+
+def gains(params: GNCFParams, p: Prepared) -> Gains:
+    """The kernel's constants for ``params`` on inputs ``p``."""
+    return Gains(p.k, p.dt, float(params.alpha), int(params.n_iter))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _kernel(gyr, acc, mag, q0, src, pos, n_mag, c, out_q, out_r):  # pragma: no cover - compiled
+    """One call's run: each block's inputs laid out lane-major in small buffers, filtered, and its
+    results written sensor-major (as :func:`handbench.filters.madgwick._kernel`)."""
+    n = gyr.shape[1]
+    m = acc.shape[1]
+    k = c.k
+    n_lanes = src.shape[0]
+    st = initial_state(q0)
+    gb = np.empty((BLOCK, 3, n_lanes))
+    ab = np.empty((BLOCK // k + 1, 3, n_lanes))
+    mb = np.empty((BLOCK // k + 1, 3, n_lanes))
+    qb = np.empty((BLOCK, 4, n_lanes))
+    rb = np.empty((BLOCK, n_lanes))
+    for i0 in range(0, n, BLOCK):
+        i1 = min(i0 + BLOCK, n)
+        j0, j1 = -(-i0 // k), min(-(-i1 // k), m)  # the acc/mag samples that arrive in the block
+        lay_out(gyr, src, i0, i1, False, gb)
+        lay_out(acc, src, j0, j1, True, ab)
+        lay_out(mag, src, j0, j1, True, mb)
+        advance(gb, ab, mb, m, n_mag, c, st, i0, i1, i0, j0, qb, rb, True)
+        for s in range(out_q.shape[0]):
+            lane = pos[s]
+            for i in range(i1 - i0):
+                for j in range(4):
+                    out_q[s, j, i0 + i] = qb[i, j, lane]
+                out_r[s, i0 + i] = rb[i, lane]
+
+
 @njit(cache=True, nogil=True)
-def _kernel(gyr, acc, mag, q0, k, dt, alpha, n_iter, out_q, out_r):  # pragma: no cover - compiled
-    n_sensors, n, _ = gyr.shape
-    m_count = acc.shape[1]
-    jac = np.zeros((6, 4))
-    eps = np.zeros(6)
-    normal = np.zeros((4, 4))
-    rhs = np.zeros((4, 1))
-    for si in range(n_sensors):
-        w = q0[si, 0]
-        x = q0[si, 1]
-        y = q0[si, 2]
-        z = q0[si, 3]
-        for i in range(n):
-            gx = gyr[si, i, 0]
-            gy = gyr[si, i, 1]
-            gz = gyr[si, i, 2]
-            # 1. gyro prediction from the last fused estimate
-            pw, px, py, pz = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt, 0.0, 0.0, 0.0, 0.0)
-            res = np.nan
-            j = i // k
-            have_acc = False
-            if i - j * k == 0 and j < m_count:
-                ax = acc[si, j, 0]
-                ay = acc[si, j, 1]
-                az = acc[si, j, 2]
-                na = math.sqrt(ax * ax + ay * ay + az * az)
-                have_acc = na > 0.0 and na == na
-            if have_acc:
-                ax /= na
-                ay /= na
-                az /= na
-                mx = mag[si, j, 0]
-                my = mag[si, j, 1]
-                mz = mag[si, j, 2]
-                nm = math.sqrt(mx * mx + my * my + mz * mz)
-                have_mag = nm > 0.0 and nm == nm
-                if have_mag:
-                    mx /= nm
-                    my /= nm
-                    mz /= nm
-                # 2. Gauss-Newton from the previous estimate
-                ow = w
-                ox = x
-                oy = y
-                oz = z
-                for it in range(n_iter + 1):
-                    ex, ey, ez = rot(ow, ox, oy, oz, ax, ay, az)
-                    eps[0] = -ex
-                    eps[1] = -ey
-                    eps[2] = 1.0 - ez
-                    r2 = eps[0] * eps[0] + eps[1] * eps[1] + eps[2] * eps[2]
-                    if have_mag:
-                        hx, hy, hz = rot(ow, ox, oy, oz, mx, my, mz)
-                        eps[3] = math.sqrt(hx * hx + hy * hy) - hx
-                        eps[4] = -hy
-                        eps[5] = 0.0  # b_z = h_z by construction
-                        r2 += eps[3] * eps[3] + eps[4] * eps[4]
-                    if it == n_iter:
-                        res = math.sqrt(r2)
-                        break
-                    d_rot(ow, ox, oy, oz, ax, ay, az, jac, 0)
-                    if have_mag:
-                        d_rot(ow, ox, oy, oz, mx, my, mz, jac, 3)
-                        # normal equations (DᵀD) δ = Dᵀ ε
-                        for a in range(4):
-                            sacc = 0.0
-                            for r in range(6):
-                                sacc += jac[r, a] * eps[r]
-                            rhs[a, 0] = sacc
-                            for c in range(a, 4):
-                                sacc = 0.0
-                                for r in range(6):
-                                    sacc += jac[r, a] * jac[r, c]
-                                normal[a, c] = sacc
-                                normal[c, a] = sacc
-                        if not chol_solve_inplace(normal, rhs, 4, 1):
-                            break
-                        dw = rhs[0, 0]
-                        dx = rhs[1, 0]
-                        dy = rhs[2, 0]
-                        dz = rhs[3, 0]
-                    else:
-                        # minimum-norm step δ = Dᵀ (D Dᵀ)⁻¹ ε
-                        for a in range(3):
-                            rhs[a, 0] = eps[a]
-                            for c in range(a, 3):
-                                sacc = 0.0
-                                for r in range(4):
-                                    sacc += jac[a, r] * jac[c, r]
-                                normal[a, c] = sacc
-                                normal[c, a] = sacc
-                        if not chol_solve_inplace(normal, rhs, 3, 1):
-                            break
-                        dw = jac[0, 0] * rhs[0, 0] + jac[1, 0] * rhs[1, 0] + jac[2, 0] * rhs[2, 0]
-                        dx = jac[0, 1] * rhs[0, 0] + jac[1, 1] * rhs[1, 0] + jac[2, 1] * rhs[2, 0]
-                        dy = jac[0, 2] * rhs[0, 0] + jac[1, 2] * rhs[1, 0] + jac[2, 2] * rhs[2, 0]
-                        dz = jac[0, 3] * rhs[0, 0] + jac[1, 3] * rhs[1, 0] + jac[2, 3] * rhs[2, 0]
-                    ow += dw
-                    ox += dx
-                    oy += dy
-                    oz += dz
-                    nq = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
-                    ow /= nq
-                    ox /= nq
-                    oy /= nq
-                    oz /= nq
-                # 3. complementary blend, observation in the prediction's hemisphere
-                if ow * pw + ox * px + oy * py + oz * pz < 0.0:
-                    ow = -ow
-                    ox = -ox
-                    oy = -oy
-                    oz = -oz
-                pw = alpha * pw + (1.0 - alpha) * ow
-                px = alpha * px + (1.0 - alpha) * ox
-                py = alpha * py + (1.0 - alpha) * oy
-                pz = alpha * pz + (1.0 - alpha) * oz
-                nq = math.sqrt(pw * pw + px * px + py * py + pz * pz)
-                pw /= nq
-                px /= nq
-                py /= nq
-                pz /= nq
-            w = pw
-            x = px
-            y = py
-            z = pz
-            out_q[si, i, 0] = w
-            out_q[si, i, 1] = x
-            out_q[si, i, 2] = y
-            out_q[si, i, 3] = z
-            out_r[si, i] = res
+def initial_state(q0):  # pragma: no cover - compiled
+    """The lanes' state before the first sample (rows :data:`QW` … :data:`ACT`), one column per lane."""
+    st = np.zeros(13 * CAP)
+    for lane in range(q0.shape[1]):
+        st[QW + lane], st[QX + lane], st[QY + lane], st[QZ + lane] = q0[0, lane], q0[1, lane], q0[2, lane], q0[3, lane]
+    return st
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def advance(gyr, acc, mag, m_acc, n_mag, c, st, i0, i1, g0, a0, qb, out_r, extra):  # pragma: no cover - compiled
+    """Gyro steps ``i0 … i1-1`` of every lane (of ``m_acc`` acc/mag samples in all; lanes
+    ``[0, n_mag)`` are the sensors with a magnetometer): the state ``st`` moves on, step ``i``'s
+    quaternions go to ``qb[i - i0]`` (4, L) and, when ``extra``, ``‖ε‖`` (NaN without a
+    correction) to ``out_r[i - i0]`` (L).  The lane-major inputs hold gyro samples from ``g0``
+    and acc/mag samples from ``a0``."""
+    k, dt, alpha, n_iter = c
+    n_lanes = gyr.shape[2]
+    hdt = 0.5 * dt
+    for i in range(i0, i1):
+        j = i // k
+        ig = i - g0
+        if i - j * k == 0 and j < m_acc:
+            ja = j - a0
+            for s in range(n_lanes):
+                _lane_predict(st, s, gyr[ig, 0, s], gyr[ig, 1, s], gyr[ig, 2, s], hdt, acc[ja, 0, s])
+            stg, ag0, ag1, ag2 = st[n_mag:], acc[ja, 0, n_mag:], acc[ja, 1, n_mag:], acc[ja, 2, n_mag:]
+            gap = False  # a magnetometer sample missing on a sensor that has one: both steps, selected
+            for s in range(n_mag):
+                gap |= mag[ja, 0, s] != mag[ja, 0, s]
+            for _ in range(n_iter):
+                if gap:
+                    for s in range(n_mag):
+                        _lane_iterate(st, s, acc[ja, 0, s], acc[ja, 1, s], acc[ja, 2, s],
+                                      mag[ja, 0, s], mag[ja, 1, s], mag[ja, 2, s], 2)
+                else:
+                    for s in range(n_mag):
+                        _lane_iterate(st, s, acc[ja, 0, s], acc[ja, 1, s], acc[ja, 2, s],
+                                      mag[ja, 0, s], mag[ja, 1, s], mag[ja, 2, s], 1)
+                for s in range(n_lanes - n_mag):  # the second group through views (see the EKF's advance)
+                    _lane_iterate(stg, s, ag0[s], ag1[s], ag2[s], 0.0, 0.0, 0.0, 0)
+            if extra:
+                for s in range(n_mag):
+                    out_r[i - i0, s] = _lane_residual(st, s, acc[ja, 0, s], acc[ja, 1, s], acc[ja, 2, s],
+                                                      mag[ja, 0, s], mag[ja, 1, s], mag[ja, 2, s], True)
+                rg = out_r[i - i0, n_mag:]
+                for s in range(n_lanes - n_mag):
+                    rg[s] = _lane_residual(stg, s, ag0[s], ag1[s], ag2[s], 0.0, 0.0, 0.0, False)
+            for s in range(n_lanes):
+                _lane_blend(st, s, alpha, acc[ja, 0, s])
+        else:
+            for s in range(n_lanes):
+                w, x, y, z = st[QW + s], st[QX + s], st[QY + s], st[QZ + s]
+                st[QW + s], st[QX + s], st[QY + s], st[QZ + s] = integrate(
+                    w, x, y, z, gyr[ig, 0, s], gyr[ig, 1, s], gyr[ig, 2, s], hdt, 0.0, 0.0, 0.0, 0.0)
+            if extra:
+                for s in range(n_lanes):
+                    out_r[i - i0, s] = np.nan
+        for s in range(n_lanes):
+            qb[i - i0, 0, s] = st[QW + s]
+            qb[i - i0, 1, s] = st[QX + s]
+            qb[i - i0, 2, s] = st[QY + s]
+            qb[i - i0, 3, s] = st[QZ + s]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_predict(st, s, gx, gy, gz, hdt, ax):  # pragma: no cover - compiled
+    """Step 1 on a step with an acc/mag sample: ``q_ω`` from ``q̂``; the iteration starts at ``q̂``
+    and goes on only with an accelerometer sample (``â`` NaN where there is none)."""
+    w, x, y, z = st[QW + s], st[QX + s], st[QY + s], st[QZ + s]
+    st[PW + s], st[PX + s], st[PY + s], st[PZ + s] = integrate(w, x, y, z, gx, gy, gz, hdt, 0.0, 0.0, 0.0, 0.0)
+    st[OW + s], st[OX + s], st[OY + s], st[OZ + s] = w, x, y, z
+    st[ACT + s] = 1.0 if ax == ax else 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_iterate(st, s, ax, ay, az, mx, my, mz, mode):  # pragma: no cover - compiled
+    """One Gauss–Newton iteration of lane ``s`` (step 2): ``mode`` 0 gravity only (the
+    minimum-norm step), 1 gravity and flux (the normal equations), 2 either, by whether ``m̂`` is
+    there.  The iterate moves only while the iteration goes on; a system that is not positive
+    definite stops it."""
+    w, x, y, z = st[OW + s], st[OX + s], st[OY + s], st[OZ + s]
+    ex, ey, ez = rot(w, x, y, z, ax, ay, az)
+    e0 = -ex
+    e1 = -ey
+    e2 = 1.0 - ez
+    j00, j01, j02, j03, j10, j11, j12, j13, j20, j21, j22, j23 = d_rot_t(w, x, y, z, ax, ay, az)
+    ok_g = True
+    gw = gx = gy = gz = 0.0
+    if mode != 1:  # minimum-norm step δ = Dᵀ (D Dᵀ)⁻¹ ε (3 equations, 4 unknowns)
+        ok_g, u0, u1, u2 = chol3_solve(
+            j00 * j00 + j01 * j01 + j02 * j02 + j03 * j03,
+            j10 * j00 + j11 * j01 + j12 * j02 + j13 * j03, j10 * j10 + j11 * j11 + j12 * j12 + j13 * j13,
+            j20 * j00 + j21 * j01 + j22 * j02 + j23 * j03, j20 * j10 + j21 * j11 + j22 * j12 + j23 * j13,
+            j20 * j20 + j21 * j21 + j22 * j22 + j23 * j23, e0, e1, e2)
+        gw = j00 * u0 + j10 * u1 + j20 * u2
+        gx = j01 * u0 + j11 * u1 + j21 * u2
+        gy = j02 * u0 + j12 * u1 + j22 * u2
+        gz = j03 * u0 + j13 * u1 + j23 * u2
+    ok_m = True
+    fw = fx = fy = fz = 0.0
+    if mode != 0:  # normal equations (DᵀD) δ = Dᵀ ε; ε₅ = b_z − h_z = 0 by construction
+        hx, hy, hz = rot(w, x, y, z, mx, my, mz)
+        e3 = math.sqrt(hx * hx + hy * hy) - hx
+        e4 = -hy
+        k00, k01, k02, k03, k10, k11, k12, k13, k20, k21, k22, k23 = d_rot_t(w, x, y, z, mx, my, mz)
+        ok_m, fw, fx, fy, fz = chol4_solve(
+            j00 * j00 + j10 * j10 + j20 * j20 + k00 * k00 + k10 * k10 + k20 * k20,
+            j01 * j00 + j11 * j10 + j21 * j20 + k01 * k00 + k11 * k10 + k21 * k20,
+            j01 * j01 + j11 * j11 + j21 * j21 + k01 * k01 + k11 * k11 + k21 * k21,
+            j02 * j00 + j12 * j10 + j22 * j20 + k02 * k00 + k12 * k10 + k22 * k20,
+            j02 * j01 + j12 * j11 + j22 * j21 + k02 * k01 + k12 * k11 + k22 * k21,
+            j02 * j02 + j12 * j12 + j22 * j22 + k02 * k02 + k12 * k12 + k22 * k22,
+            j03 * j00 + j13 * j10 + j23 * j20 + k03 * k00 + k13 * k10 + k23 * k20,
+            j03 * j01 + j13 * j11 + j23 * j21 + k03 * k01 + k13 * k11 + k23 * k21,
+            j03 * j02 + j13 * j12 + j23 * j22 + k03 * k02 + k13 * k12 + k23 * k22,
+            j03 * j03 + j13 * j13 + j23 * j23 + k03 * k03 + k13 * k13 + k23 * k23,
+            j00 * e0 + j10 * e1 + j20 * e2 + k00 * e3 + k10 * e4,
+            j01 * e0 + j11 * e1 + j21 * e2 + k01 * e3 + k11 * e4,
+            j02 * e0 + j12 * e1 + j22 * e2 + k02 * e3 + k12 * e4,
+            j03 * e0 + j13 * e1 + j23 * e2 + k03 * e3 + k13 * e4)
+    if mode == 2:
+        with_mag = mx == mx
+        ok = ok_m if with_mag else ok_g
+        dw = fw if with_mag else gw
+        dx = fx if with_mag else gx
+        dy = fy if with_mag else gy
+        dz = fz if with_mag else gz
+    elif mode == 1:
+        ok, dw, dx, dy, dz = ok_m, fw, fx, fy, fz
+    else:
+        ok, dw, dx, dy, dz = ok_g, gw, gx, gy, gz
+    nw = w + dw
+    nx = x + dx
+    ny = y + dy
+    nz = z + dz
+    nq = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    go = (st[ACT + s] != 0.0) & ok
+    st[OW + s] = nw / nq if go else w
+    st[OX + s] = nx / nq if go else x
+    st[OY + s] = ny / nq if go else y
+    st[OZ + s] = nz / nq if go else z
+    st[ACT + s] = 1.0 if go else 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_residual(st, s, ax, ay, az, mx, my, mz, may_have_mag):  # pragma: no cover - compiled
+    """``‖ε‖`` at the last iterate of lane ``s``; NaN where the iteration stopped early or never ran."""
+    w, x, y, z = st[OW + s], st[OX + s], st[OY + s], st[OZ + s]
+    ex, ey, ez = rot(w, x, y, z, ax, ay, az)
+    e0 = -ex
+    e1 = -ey
+    e2 = 1.0 - ez
+    r2 = e0 * e0 + e1 * e1 + e2 * e2
+    if may_have_mag:
+        hx, hy, hz = rot(w, x, y, z, mx, my, mz)
+        e3 = math.sqrt(hx * hx + hy * hy) - hx
+        e4 = -hy
+        r2 = r2 + (e3 * e3 + e4 * e4) if mx == mx else r2
+    return math.sqrt(r2) if st[ACT + s] != 0.0 else np.nan
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_blend(st, s, alpha, ax):  # pragma: no cover - compiled
+    """Step 3: ``q̂ ← normalise(α q_ω + (1 − α) n)``, ``n`` in ``q_ω``'s hemisphere; ``q_ω`` alone
+    without an accelerometer sample."""
+    pw, px, py, pz = st[PW + s], st[PX + s], st[PY + s], st[PZ + s]
+    ow, ox, oy, oz = st[OW + s], st[OX + s], st[OY + s], st[OZ + s]
+    flip = ow * pw + ox * px + oy * py + oz * pz < 0.0
+    ow = -ow if flip else ow
+    ox = -ox if flip else ox
+    oy = -oy if flip else oy
+    oz = -oz if flip else oz
+    bw = alpha * pw + (1.0 - alpha) * ow
+    bx = alpha * px + (1.0 - alpha) * ox
+    by = alpha * py + (1.0 - alpha) * oy
+    bz = alpha * pz + (1.0 - alpha) * oz
+    nq = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+    ok = ax == ax
+    st[QW + s] = bw / nq if ok else pw
+    st[QX + s] = bx / nq if ok else px
+    st[QY + s] = by / nq if ok else py
+    st[QZ + s] = bz / nq if ok else pz

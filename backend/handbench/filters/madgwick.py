@@ -42,10 +42,12 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, Prepared, prepare_inputs
+from handbench.filters._lanes import BLOCK, Lanes, W, lane_sources, lanes, lay_out
 from handbench.filters._linalg import integrate, rot
 from handbench.filters.registry import check_gains, gain
 
-__all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "lane_sources", "Gains", "gains", "initial_state", "advance"]
+__all__ = ["MadgwickParams", "madgwick", "Lanes", "lanes", "lane_sources", "Gains", "gains", "initial_state", "advance",
+           "BLOCK", "W"]
 
 
 @dataclass(frozen=True)
@@ -111,83 +113,21 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
         raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
     s, n, _ = p.gyr.shape
-    src = lane_sources(s)
+    src, pos, _ = lane_sources(p)
     out_q = np.empty((s, 4, n))  # component-major: the joint-angle kernels read it with unit stride
     out_b = np.empty((s, n, 3))
     out_r = np.empty((s, n))
-    _kernel(p.gyr, p.acc, p.mag, np.ascontiguousarray(p.q0[src].T), src, gains(params, p), out_q, out_b, out_r)
+    _kernel(p.gyr, p.acc, p.mag, np.ascontiguousarray(p.q0[src].T), src, pos, gains(params, p), out_q, out_b, out_r)
     q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
                         params=params, estimates_bias=params.zeta > 0)
 
 
-# The kernel runs every sensor of a recording at once, one SIMD lane per sensor.  One sensor's
-# step is a latency chain (the update, its norm, a square root, a division) that leaves most of
-# the core idle; across sensors the steps are independent, and the same arithmetic on W lanes at
-# a time is one vector instruction.  The inputs are laid out lane-major — ``(N, 3, L)``: step i
-# of every sensor side by side — block by block as the filter goes (:func:`madgwick`), or once
-# for a recording that is run many times (:func:`lanes`, the live-tuning path); acc and mag are
-# normalised in that layout step, as they do not depend on the state.  Each lane's arithmetic is
-# the scalar step's, operation for operation, so the results are the same bits as one sensor at
-# a time (the tests check this against a plain-Python step); where the scalar step branches on
-# one sensor's data (no accelerometer or magnetometer sample, a zero gradient), the lanes compute
-# both sides and select.
-
-W = 4  # lanes per vector (AVX2: four float64); the lanes are padded to a multiple of W
-BLOCK = 32  # gyro steps per block: a block's quaternions, lane-major, stay in the L1 cache
-
-
-@dataclass(frozen=True)
-class Lanes:
-    """A recording's filter inputs lane-major: ``gyr`` (N, 3, L); ``acc`` and ``mag`` (M, 3, L)
-    already normalised — they do not depend on the state, so their norms and divisions are done
-    once per recording — with NaN where a sample gives no direction (missing or zero); ``q0``
-    (4, L).  Lanes past ``n_sensors`` repeat sensor 0 (their results are dropped)."""
-    gyr: np.ndarray
-    acc: np.ndarray
-    mag: np.ndarray
-    q0: np.ndarray
-    n_sensors: int
-
-
-def lane_sources(n_sensors: int) -> np.ndarray:
-    """The sensor each lane runs: every sensor once, then sensor 0 up to a multiple of W."""
-    return np.concatenate([np.arange(n_sensors), np.zeros(-n_sensors % W, dtype=np.int64)])
-
-
-def lanes(p: Prepared) -> Lanes:
-    """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it —
-    for inputs run many times (live tuning); :func:`madgwick` lays out each block as it goes."""
-    def make() -> Lanes:
-        s, n, _ = p.gyr.shape
-        src = lane_sources(s)
-        m = p.acc.shape[1]
-        out = Lanes(gyr=np.empty((n, 3, src.size)), acc=np.empty((m, 3, src.size)), mag=np.empty((m, 3, src.size)),
-                    q0=np.ascontiguousarray(p.q0[src].T), n_sensors=s)
-        _lay_out(p.gyr, src, 0, n, False, out.gyr)
-        _lay_out(p.acc, src, 0, m, True, out.acc)
-        _lay_out(p.mag, src, 0, m, True, out.mag)
-        return out
-    return p.derived("madgwick.lanes", make)
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _lay_out(v, src, lo, hi, unit, out):  # pragma: no cover - compiled
-    """``out[i - lo, :, l] = v[src[l], i]`` for ``lo ≤ i < hi``: (S, N, 3) → lane-major; with
-    ``unit``, divided by its norm (eqs. 25, 29 take unit vectors) and NaN where the norm is zero or
-    NaN — the scalar step's operations, in its order, so the same bits."""
-    for i in range(lo, hi):
-        for lane in range(src.shape[0]):
-            x, y, z = v[src[lane], i, 0], v[src[lane], i, 1], v[src[lane], i, 2]
-            if unit:
-                nv = math.sqrt(x * x + y * y + z * z)
-                if nv > 0.0 and nv == nv:
-                    x, y, z = x / nv, y / nv, z / nv
-                else:
-                    x = y = z = np.nan
-            out[i - lo, 0, lane] = x
-            out[i - lo, 1, lane] = y
-            out[i - lo, 2, lane] = z
+# The kernel runs every sensor of a recording at once, one SIMD lane per sensor
+# (:mod:`handbench.filters._lanes`); each lane's arithmetic is the scalar step's, operation for
+# operation, so the results are the same bits as one sensor at a time (the tests check this against
+# a plain-Python step); where the scalar step branches on one sensor's data (no accelerometer or
+# magnetometer sample, a zero gradient), the lanes compute both sides and select.
 
 
 #: rows of a lane's state (:func:`initial_state`): quaternion, gyro bias, a step's normalised
@@ -214,7 +154,7 @@ def gains(params: MadgwickParams, p: Prepared) -> Gains:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _kernel(gyr, acc, mag, q0, src, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+def _kernel(gyr, acc, mag, q0, src, pos, c, out_q, out_b, out_r):  # pragma: no cover - compiled
     """One call's run: each block's inputs laid out lane-major in small buffers (they stay in the
     cache; a whole recording's would be written to memory and read back), filtered, and its
     results written sensor-major."""
@@ -232,17 +172,18 @@ def _kernel(gyr, acc, mag, q0, src, c, out_q, out_b, out_r):  # pragma: no cover
     for i0 in range(0, n, BLOCK):
         i1 = min(i0 + BLOCK, n)
         j0, j1 = -(-i0 // k), min(-(-i1 // k), m)  # the acc/mag samples that arrive in the block
-        _lay_out(gyr, src, i0, i1, False, gb)
-        _lay_out(acc, src, j0, j1, True, ab)
-        _lay_out(mag, src, j0, j1, True, mb)
+        lay_out(gyr, src, i0, i1, False, gb)
+        lay_out(acc, src, j0, j1, True, ab)
+        lay_out(mag, src, j0, j1, True, mb)
         advance(gb, ab, mb, m, c, st, i0, i1, i0, j0, qb, bb, rb, True)
         for s in range(out_q.shape[0]):
+            lane = pos[s]
             for i in range(i1 - i0):
                 for j in range(4):
-                    out_q[s, j, i0 + i] = qb[i, j, s]
+                    out_q[s, j, i0 + i] = qb[i, j, lane]
                 for j in range(3):
-                    out_b[s, i0 + i, j] = bb[i, j, s]
-                out_r[s, i0 + i] = rb[i, s]
+                    out_b[s, i0 + i, j] = bb[i, j, lane]
+                out_r[s, i0 + i] = rb[i, lane]
 
 
 @njit(cache=True, nogil=True)

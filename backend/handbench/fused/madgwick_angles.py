@@ -32,37 +32,38 @@ def madgwick_joint_angles(p: Prepared, params: MadgwickParams, pairs: JointPairs
     if not pairs.prox.size:
         return pairs.angles(pairs.empty(ln.gyr.shape[0]))
     out = np.empty((pairs.n_joints + 1, ln.gyr.shape[0]))  # every row written: rows no pair gives, NaN
-    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.n_sensors, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
+    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.pos, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
                 pairs.flex_row, pairs.abd_row, pairs.mode, out)
     return pairs.angles(out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _kernel(gyr, acc, mag, q0, n_sensors, c, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
+def _kernel(gyr, acc, mag, q0, pos, c, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
     n, _, n_lanes = gyr.shape
     st = initial_state(q0)
     qb = np.empty((BLOCK, 4, n_lanes))  # a block as the filter leaves it: lane-major
-    qc = np.empty((n_sensors, 4, BLOCK))  # as the joint angles read it: component-major
+    qc = np.empty((pos.shape[0], 4, BLOCK))  # as the joint angles read it: component-major
     ob = np.full((out.shape[0], BLOCK), np.nan)  # and its angles (written at an offset into out,
     # the joint-angle loop would not vectorise); rows no pair writes stay NaN
     full = n - n % BLOCK
     for i0 in range(0, full, BLOCK):
-        _block(gyr, acc, mag, c, st, i0, qb, qc, ob, prox, dist, rest, flex_row, abd_row, mode, out)
+        _block(gyr, acc, mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out)
     if full < n:  # the last, short block: arrays of its own size (reassigning the ones above
         # inside the loop would stop its inner loops from vectorising: ≈ 20 % slower)
-        _block(gyr, acc, mag, c, st, full, qb, np.empty((n_sensors, 4, n - full)),
-               np.full((out.shape[0], n - full), np.nan), prox, dist, rest, flex_row, abd_row, mode, out)
+        _block(gyr, acc, mag, c, st, full, qb, np.empty((pos.shape[0], 4, n - full)),
+               np.full((out.shape[0], n - full), np.nan), pos, prox, dist, rest, flex_row, abd_row, mode, out)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
+def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
     """Steps ``i0 … i0 + qc.shape[2] - 1``: filtered, turned component-major, decomposed, stored."""
     m = qc.shape[2]
     advance(gyr, acc, mag, acc.shape[0], c, st, i0, i0 + m, 0, 0, qb, qb[:0, :3], qb[:0, 0], False)
     for s in range(qc.shape[0]):
+        lane = pos[s]
         for j in range(4):
             for i in range(m):
-                qc[s, j, i] = qb[i, j, s]
+                qc[s, j, i] = qb[i, j, lane]
     _joint_angles(qc, prox, dist, rest, flex_row, abd_row, mode, ob)
     for r in range(out.shape[0]):
         for i in range(m):

@@ -1,0 +1,127 @@
+"""The SIMD-lane layout the compiled filters share: every sensor of a recording at once, one lane
+per sensor.
+
+One sensor's filter step is a latency chain (an update, its norm, a square root, a division) that
+leaves most of the core idle; across sensors the steps are independent, and the same arithmetic
+on W lanes at a time is one vector instruction.  The inputs are laid out lane-major — ``(N, 3, L)``:
+step i of every sensor side by side — block by block as a batch filter goes, or once for a
+recording that is run many times (:func:`lanes`, the live-tuning path); acc and mag are
+normalised in that layout step, as they do not depend on the state.  Each lane's arithmetic is
+its filter's scalar step, operation for operation, so the results are the same bits as one sensor
+at a time (tests/test_fast_kernels.py checks each filter against a plain-Python step); where the
+scalar step branches on one sensor's data (no accelerometer or magnetometer sample, a singular
+system), the lanes compute both sides and select.
+
+The lanes come in two groups: first the sensors with a magnetometer (any finite mag sample), then
+those without (the glove: 8 and 10 of 18).  A filter loops over each group with its own step, so
+a sensor without a magnetometer never pays for the magnetic half of a correction; the first
+group still selects per sample, for gaps.  Each group is padded to a multiple of W with copies of
+its first sensor (their results are dropped).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from handbench.filters._common import Prepared
+
+__all__ = ["W", "BLOCK", "CAP", "MAX_SENSORS", "Lanes", "lane_sources", "lanes", "lay_out", "runs"]
+
+W = 4  # lanes per vector (AVX2: four float64)
+BLOCK = 32  # gyro steps per block: a block's lane-major quaternions stay in the L1 cache
+#: lanes of a state array.  GN+CF's and the EKF's states are flat, row r of lane l at ``r·CAP + l``:
+#: with the row stride a compile-time constant the compiler sees that rows do not overlap and
+#: vectorises the loops over lanes; with a row stride known only at run time it would have to check
+#: every pair of the EKF's 35 rows and gives up (measured: no vector instruction at all)
+CAP = 64
+#: sensors of one kernel run (two groups padded to W stay within CAP lanes); more run in turns
+MAX_SENSORS = CAP - 2 * W
+
+
+def runs(n_sensors: int) -> list[slice]:
+    """The sensor ranges run one after the other when a recording has more than :data:`MAX_SENSORS`."""
+    return [slice(i, min(i + MAX_SENSORS, n_sensors)) for i in range(0, n_sensors, MAX_SENSORS)]
+
+
+@dataclass(frozen=True)
+class Lanes:
+    """A recording's filter inputs lane-major: ``gyr`` (N, 3, L); ``acc`` and ``mag`` (M, 3, L)
+    already normalised — they do not depend on the state, so their norms and divisions are done
+    once per recording — with NaN where a sample gives no direction (missing or zero); ``q0``
+    (4, L).  ``src[l]`` is lane l's sensor, ``pos[s]`` sensor s's lane; lanes ``[0, n_mag)`` hold
+    the sensors with a magnetometer."""
+    gyr: np.ndarray
+    acc: np.ndarray
+    mag: np.ndarray
+    q0: np.ndarray
+    src: np.ndarray
+    pos: np.ndarray
+    n_mag: int
+
+    @property
+    def n_sensors(self) -> int:
+        return self.pos.shape[0]
+
+
+def lane_sources(p: Prepared) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(src, pos, n_mag)`` for prepared inputs: the sensors with a magnetometer, then those
+    without, each group padded to a multiple of W with its first sensor."""
+    has_mag = _has_mag(p.mag)
+    groups = [np.flatnonzero(has_mag), np.flatnonzero(~has_mag)]
+    padded = [np.concatenate([g, np.full(-g.size % W, g[0] if g.size else 0, dtype=np.int64)]) for g in groups]
+    src = np.concatenate(padded).astype(np.int64)
+    pos = np.empty(p.gyr.shape[0], dtype=np.int64)
+    for lane in range(src.size - 1, -1, -1):  # each sensor's first lane (not a padding copy)
+        pos[src[lane]] = lane
+    return src, pos, int(padded[0].size)
+
+
+@njit(cache=True, nogil=True)
+def _has_mag(mag):  # pragma: no cover - compiled
+    """Per sensor: whether any mag sample is finite (prepare_inputs has rejected inf)."""
+    out = np.zeros(mag.shape[0], np.bool_)
+    for s in range(mag.shape[0]):
+        for j in range(mag.shape[1]):
+            if mag[s, j, 0] == mag[s, j, 0] and mag[s, j, 1] == mag[s, j, 1] and mag[s, j, 2] == mag[s, j, 2]:
+                out[s] = True
+                break
+    return out
+
+
+def lanes(p: Prepared) -> Lanes:
+    """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it —
+    for inputs run many times (live tuning); the batch filters lay out each block as they go."""
+    def make() -> Lanes:
+        s, n, _ = p.gyr.shape
+        src, pos, n_mag = lane_sources(p)
+        m = p.acc.shape[1]
+        out = Lanes(gyr=np.empty((n, 3, src.size)), acc=np.empty((m, 3, src.size)), mag=np.empty((m, 3, src.size)),
+                    q0=np.ascontiguousarray(p.q0[src].T), src=src, pos=pos, n_mag=n_mag)
+        lay_out(p.gyr, src, 0, n, False, out.gyr)
+        lay_out(p.acc, src, 0, m, True, out.acc)
+        lay_out(p.mag, src, 0, m, True, out.mag)
+        return out
+    return p.derived("lanes", make)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def lay_out(v, src, lo, hi, unit, out):  # pragma: no cover - compiled
+    """``out[i - lo, :, l] = v[src[l], i]`` for ``lo ≤ i < hi``: (S, N, 3) → lane-major; with
+    ``unit``, divided by its norm (the filters take unit vectors) and NaN where the norm is zero or
+    NaN — the scalar steps' operations, in their order, so the same bits."""
+    for i in range(lo, hi):
+        for lane in range(src.shape[0]):
+            x, y, z = v[src[lane], i, 0], v[src[lane], i, 1], v[src[lane], i, 2]
+            if unit:
+                nv = math.sqrt(x * x + y * y + z * z)
+                if nv > 0.0 and nv == nv:
+                    x, y, z = x / nv, y / nv, z / nv
+                else:
+                    x = y = z = np.nan
+            out[i - lo, 0, lane] = x
+            out[i - lo, 1, lane] = y
+            out[i - lo, 2, lane] = z
