@@ -92,10 +92,44 @@ def peer_vqf(d):
             f.updateBatch(gyr, held(d["acc"][s]))
 
 
+def live_path(repeat: int) -> dict[str, float]:
+    """What a live-tuning call computes first, for each filter: its joint angles at new gains on
+    a simulated full-protocol recording (repeatability_flat: 18 sensors, ≈ 126 s) — through the
+    filter's streamed form where it has one (the service's path, ``Evaluator.imu_angles``).
+    Median of ``repeat`` calls, each at gains of its own (none is cached)."""
+    import tempfile
+    from pathlib import Path
+
+    from handbench.filters import make_params
+    from handbench.pipeline import Evaluator
+    from handbench.simulate.session import write_subject
+
+    gain = {"madgwick": "beta", "gncf": "alpha", "ekf": "acc_noise"}
+    base = {"madgwick": 0.01, "gncf": 0.5, "ekf": 0.002}
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        ev = Evaluator(write_subject(Path(tmp) / "sim", 0, 7, "full"))
+        rec = "repeatability_flat"
+        for name in ("madgwick", "gncf", "ekf"):
+            ev.imu_angles(name, make_params(name, {gain[name]: base[name] * 0.9}), rec)  # compile, calibrate, lay out
+            times = []
+            for i in range(repeat):
+                params = make_params(name, {gain[name]: base[name] * (1.0 + 0.01 * i)})
+                t0 = time.perf_counter()
+                ev.imu_angles(name, params, rec)
+                times.append(time.perf_counter() - t0)
+                ev.forget(name, params, rec)
+            out[name] = statistics.median(times)
+        n = ev.glove(rec).t_s.shape[0]
+        print(f"live path: {rec}, {len(ev.glove(rec).sensors)} sensors × {n / 200.0:.0f} s")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="time ahrs on one sensor and scale by 18")
+    ap.add_argument("--no-live", action="store_true", help="skip the live-path timing (it simulates a subject first)")
     args = ap.parse_args()
     d = make_data()
     print(f"{S} sensors × {T:.0f} s, gyro {RATE:.0f} Hz ({S * int(RATE * T):,} updates), acc/mag 100 Hz")
@@ -115,17 +149,22 @@ def main() -> None:
         peer_ahrs(d, range(S))
         rows["ahrs Madgwick (pure Python)"] = time.perf_counter() - t0
     ours = rows["handbench madgwick"]
+    vqf_s = rows["vqf (C++ batch)"]
     width = max(len(k) for k in rows)
-    print(f"{'implementation':<{width}}  {'seconds':>9}  {'× handbench madgwick':>21}")
+    print(f"{'implementation':<{width}}  {'seconds':>9}  {'× handbench madgwick':>21}  {'vqf ÷ this':>10}")
     for k, v in rows.items():
-        print(f"{k:<{width}}  {v:9.4f}  {v / ours:21.1f}")
-    targets = {"handbench madgwick": 0.04, "handbench gncf": 0.15, "handbench ekf": 0.25}
+        print(f"{k:<{width}}  {v:9.4f}  {v / ours:21.1f}  {vqf_s / v:10.2f}")
+    targets = {"handbench madgwick": 8.0, "handbench gncf": 2.0, "handbench ekf": 1.0}  # issue #21: × vqf's speed
     for k, lim in targets.items():
-        print(f"target {k} ≤ {lim} s: {'met' if rows[k] <= lim else 'NOT met'} ({rows[k]:.4f} s)")
+        ratio = vqf_s / rows[k]
+        print(f"target {k} ≥ {lim:g}× vqf's speed: {'met' if ratio >= lim else 'NOT met'} ({ratio:.2f}×)")
     ahrs_key = next(k for k in rows if k.startswith("ahrs"))
     fusion_key = next(k for k in rows if k.startswith("imufusion"))
     print(f"madgwick vs ahrs: {rows[ahrs_key] / ours:.0f}× (target ≥ 500×); "
           f"vs imufusion: {rows[fusion_key] / ours:.1f}× (target ≥ 10×)")
+    if not args.no_live:
+        for name, t in live_path(max(args.repeat, 7)).items():
+            print(f"live path {name}: {1000 * t:.1f} ms (target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'})")
 
 
 if __name__ == "__main__":

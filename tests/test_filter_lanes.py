@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from handbench.filters import EKFParams, GNCFParams, ekf, gncf
+from handbench.filters import EKFParams, GNCFParams, ekf, gncf, madgwick
 from handbench.filters._common import prepare_inputs
 from handbench.filters._lanes import BLOCK, MAX_SENSORS
 from handbench.kinematics import quat_normalize
@@ -245,7 +245,7 @@ def test_ekf_lanes_are_the_bits_of_the_scalar_step(params):
     assert np.isnan(batch.residual[2, 100:120:2]).all() and np.isnan(batch.residual[:, 1::2]).all()
 
 
-@pytest.mark.parametrize("run", [gncf, ekf], ids=["gncf", "ekf"])
+@pytest.mark.parametrize("run", [madgwick, gncf, ekf], ids=["madgwick", "gncf", "ekf"])
 def test_more_sensors_than_a_kernel_run_are_run_in_turns(run):
     """A recording with more sensors than one run's lanes take gives each sensor's own result."""
     s = MAX_SENSORS + 5
@@ -258,7 +258,7 @@ def test_more_sensors_than_a_kernel_run_are_run_in_turns(run):
         np.testing.assert_array_equal(whole.residual[i], alone.residual)
 
 
-@pytest.mark.parametrize("name", ["gncf", "ekf"])
+@pytest.mark.parametrize("name", ["madgwick", "gncf", "ekf"])
 @pytest.mark.parametrize("method", ["anatomical", "relative"])
 @pytest.mark.parametrize("n_sensors", [7, MAX_SENSORS + 2], ids=["one-run", "in-turns"])
 def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, n_sensors):
@@ -279,7 +279,7 @@ def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, 
     p = prepare_inputs(gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, q0=quat_normalize(rng.normal(size=(s, 4))))
     rest = {"T_MCP": Rotation.from_rotvec([0.2, -0.4, 0.7]).as_quat(scalar_first=True)}
     names = ("I_MCP_flex", "I_MCP_abd", "I_PIP", "I_DIP", "T_CMC_abd", "T_MCP", "M_PIP")
-    params = make_params(name, {"alpha": 0.6} if name == "gncf" else {"acc_noise": 0.02})
+    params = make_params(name, {"madgwick": {"beta": 0.2}, "gncf": {"alpha": 0.6}, "ekf": {"acc_noise": 0.02}}[name])
     q = spec(name).run(p, None, None, rate_hz=200.0, acc_rate_hz=100.0, params=params).quat_wxyz
     want = imu_joint_angles(q, sensors, names, method, rest)
     got = spec(name).streamed_kernel()(p, params, JointPairs.of(sensors, names, rest, method=method))
@@ -287,4 +287,5 @@ def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, 
     np.testing.assert_array_equal(got, want)
     assert np.isnan(got[:, names.index("M_PIP")]).all() and np.isfinite(np.delete(got, names.index("M_PIP"), axis=1)).all()
     with pytest.raises(ValueError, match="params must be"):
-        spec(name).streamed_kernel()(p, make_params("madgwick"), JointPairs.of(sensors, names, rest, method=method))
+        spec(name).streamed_kernel()(p, make_params("gncf" if name == "madgwick" else "madgwick"),
+                                     JointPairs.of(sensors, names, rest, method=method))

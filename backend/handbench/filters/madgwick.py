@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import FilterResult, Prepared, prepare_inputs
-from handbench.filters._lanes import BLOCK, Lanes, W, lane_sources, lanes, lay_out
+from handbench.filters._lanes import BLOCK, CAP, Lanes, W, lane_sources, lanes, lay_out, runs
 from handbench.filters._linalg import integrate, rot
 from handbench.filters.registry import check_gains, gain
 
@@ -113,11 +113,15 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
         raise ValueError(f"params must be MadgwickParams, got {type(params).__name__}")
     p = prepare_inputs(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz, q0=q0)
     s, n, _ = p.gyr.shape
-    src, pos, _ = lane_sources(p)
     out_q = np.empty((s, 4, n))  # component-major: the joint-angle kernels read it with unit stride
     out_b = np.empty((s, n, 3))
     out_r = np.empty((s, n))
-    _kernel(p.gyr, p.acc, p.mag, np.ascontiguousarray(p.q0[src].T), src, pos, gains(params, p), out_q, out_b, out_r)
+    c = gains(params, p)
+    for sel in runs(s):
+        part = p.sensors(sel)
+        src, pos, _ = lane_sources(part)
+        _kernel(part.gyr, part.acc, part.mag, np.ascontiguousarray(part.q0[src].T), src, pos, c,
+                out_q[sel], out_b[sel], out_r[sel])
     q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
                         params=params, estimates_bias=params.zeta > 0)
@@ -131,8 +135,9 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
 
 
 #: rows of a lane's state (:func:`initial_state`): quaternion, gyro bias, a step's normalised
-#: gradient and whether it has one (scratch between the two halves of a correction)
-QW, QX, QY, QZ, BX, BY, BZ, SW, SX, SY, SZ, HAS_S = range(12)
+#: gradient and whether it has one (scratch between the two halves of a correction); offsets into
+#: the flat state, row r of lane l at ``st[r·CAP + l]`` (:data:`handbench.filters._lanes.CAP`)
+QW, QX, QY, QZ, BX, BY, BZ, SW, SX, SY, SZ, HAS_S = (r * CAP for r in range(12))
 
 
 class Gains(NamedTuple):
@@ -191,8 +196,9 @@ def initial_state(q0):  # pragma: no cover - compiled
     """The lanes' state before the first sample (rows :data:`QW` … :data:`QZ` the quaternion,
     :data:`BX` … :data:`BZ` the gyro bias, then a step's gradient :data:`SW` … :data:`SZ` and
     whether it has one, :data:`HAS_S`), one column per lane."""
-    st = np.zeros((12, q0.shape[1]))
-    st[QW:QZ + 1] = q0
+    st = np.zeros(12 * CAP)
+    for lane in range(q0.shape[1]):
+        st[QW + lane], st[QX + lane], st[QY + lane], st[QZ + lane] = q0[0, lane], q0[1, lane], q0[2, lane], q0[3, lane]
     return st
 
 
@@ -229,34 +235,34 @@ def advance(gyr, acc, mag, m_acc, c, st, i0, i1, g0, a0, qb, out_b, out_r, extra
                 for s in range(n_lanes):
                     out_r[i - i0, s] = np.nan
         for s in range(n_lanes):
-            qb[i - i0, 0, s] = st[QW, s]
-            qb[i - i0, 1, s] = st[QX, s]
-            qb[i - i0, 2, s] = st[QY, s]
-            qb[i - i0, 3, s] = st[QZ, s]
+            qb[i - i0, 0, s] = st[QW + s]
+            qb[i - i0, 1, s] = st[QX + s]
+            qb[i - i0, 2, s] = st[QY + s]
+            qb[i - i0, 3, s] = st[QZ + s]
         if extra:
             for s in range(n_lanes):
-                out_b[i - i0, 0, s] = st[BX, s]
-                out_b[i - i0, 1, s] = st[BY, s]
-                out_b[i - i0, 2, s] = st[BZ, s]
+                out_b[i - i0, 0, s] = st[BX + s]
+                out_b[i - i0, 1, s] = st[BY + s]
+                out_b[i - i0, 2, s] = st[BZ + s]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _lane_predict(st, s, gx, gy, gz, dt):  # pragma: no cover - compiled
     """The step of lane ``s`` without an acc/mag sample: gyro integration only."""
-    w, x, y, z = st[QW, s], st[QX, s], st[QY, s], st[QZ, s]
-    gx -= st[BX, s]
-    gy -= st[BY, s]
-    gz -= st[BZ, s]
-    st[QW, s], st[QX, s], st[QY, s], st[QZ, s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt, 0.0, 0.0, 0.0, 0.0)
+    w, x, y, z = st[QW + s], st[QX + s], st[QY + s], st[QZ + s]
+    gx -= st[BX + s]
+    gy -= st[BY + s]
+    gz -= st[BZ + s]
+    st[QW + s], st[QX + s], st[QY + s], st[QZ + s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cover - compiled
     """The first half of lane ``s``'s step with an acc/mag sample (unit vectors ``â``, ``m̂``):
     the normalised gradient ``ŝ`` into ``st[SW:SZ + 1, s]`` (zero for no correction) and whether there is
-    one into ``st[HAS_S, s]``.  Returns ‖f‖² (NaN without an accelerometer sample).  No branches on the data: both sides are computed and one
+    one into ``st[HAS_S + s]``.  Returns ‖f‖² (NaN without an accelerometer sample).  No branches on the data: both sides are computed and one
     selected, so that the loop over lanes vectorises."""
-    w, x, y, z = st[QW, s], st[QX, s], st[QY, s], st[QZ, s]
+    w, x, y, z = st[QW + s], st[QX + s], st[QY + s], st[QZ + s]
     ok_acc = ax == ax  # â and m̂ come normalised, NaN where there is none (Lanes)
     ok_mag = mx == mx
     # gravity residual and J_gᵀ f_g (eqs. 25-26)
@@ -287,21 +293,21 @@ def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cov
     # ŝ = ∇f / ‖∇f‖ (eq. 44); no correction without an accelerometer sample or with a zero gradient
     ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
     ok = ok_acc & (ns > 0.0)
-    st[SW, s] = sw / ns if ok else 0.0
-    st[SX, s] = sx / ns if ok else 0.0
-    st[SY, s] = sy / ns if ok else 0.0
-    st[SZ, s] = sz / ns if ok else 0.0
-    st[HAS_S, s] = 1.0 if ok else 0.0
+    st[SW + s] = sw / ns if ok else 0.0
+    st[SX + s] = sx / ns if ok else 0.0
+    st[SY + s] = sy / ns if ok else 0.0
+    st[SZ + s] = sz / ns if ok else 0.0
+    st[HAS_S + s] = 1.0 if ok else 0.0
     return r2 if ok_acc else np.nan
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _lane_correct(st, s, gx, gy, gz, dta, dt, gain, bias_on, zeta):  # pragma: no cover - compiled
     """The second half: bias and orientation of lane ``s`` moved on with the gradient in ``st[SW:HAS_S + 1, s]``."""
-    w, x, y, z = st[QW, s], st[QX, s], st[QY, s], st[QZ, s]
-    bgx, bgy, bgz = st[BX, s], st[BY, s], st[BZ, s]
-    sw, sx, sy, sz = st[SW, s], st[SX, s], st[SY, s], st[SZ, s]
-    ok = st[HAS_S, s] != 0.0
+    w, x, y, z = st[QW + s], st[QX + s], st[QY + s], st[QZ + s]
+    bgx, bgy, bgz = st[BX + s], st[BY + s], st[BZ + s]
+    sw, sx, sy, sz = st[SW + s], st[SX + s], st[SY + s], st[SZ + s]
+    ok = st[HAS_S + s] != 0.0
     if bias_on:  # ω_ε = 2 q* ⊗ ŝ ; ω_b += ζ ω_ε Δt (report eqs. 47-48)
         ex = 2.0 * (w * sx - x * sw - y * sz + z * sy)
         ey = 2.0 * (w * sy + x * sz - y * sw - z * sx)
@@ -314,8 +320,8 @@ def _lane_correct(st, s, gx, gy, gz, dta, dt, gain, bias_on, zeta):  # pragma: n
     gz -= bgz
     # q̇ = ½ q ⊗ [0, ω_c] − β ŝ (eqs. 42-43)
     gdt = (gain if ok else 0.0) * dta
-    st[QW, s], st[QX, s], st[QY, s], st[QZ, s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt,
+    st[QW + s], st[QX + s], st[QY + s], st[QZ + s] = integrate(w, x, y, z, gx, gy, gz, 0.5 * dt,
                                                        gdt * sw, gdt * sx, gdt * sy, gdt * sz)
-    st[BX, s] = bgx
-    st[BY, s] = bgy
-    st[BZ, s] = bgz
+    st[BX + s] = bgx
+    st[BY + s] = bgy
+    st[BZ + s] = bgz

@@ -17,7 +17,9 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import Prepared
-from handbench.filters.madgwick import BLOCK, MadgwickParams, advance, gains, initial_state, lanes
+from handbench.filters._lanes import CAP
+from handbench.filters.madgwick import BLOCK, MadgwickParams, advance, gains, initial_state, lanes, madgwick
+from handbench.fused import filter_then_angles
 from handbench.kinematics.joints import JointPairs, _joint_angles
 
 __all__ = ["madgwick_joint_angles"]
@@ -31,6 +33,8 @@ def madgwick_joint_angles(p: Prepared, params: MadgwickParams, pairs: JointPairs
     ln = lanes(p)
     if not pairs.prox.size:
         return pairs.angles(pairs.empty(ln.gyr.shape[0]))
+    if ln.src.size > CAP:
+        return filter_then_angles(madgwick, p, params, pairs)
     out = np.empty((pairs.n_joints + 1, ln.gyr.shape[0]))  # every row written: rows no pair gives, NaN
     _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.pos, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
                 pairs.flex_row, pairs.abd_row, pairs.mode, out)
