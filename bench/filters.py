@@ -37,13 +37,21 @@ def make_data():
     return d
 
 
-def timed(fn, repeat):
+CPU: dict[str, float] = {}  # the same timings in CPU seconds of this process (steadier on a loaded machine)
+
+
+def timed(fn, repeat, key=None):
+    """Median wall-clock seconds of ``repeat`` runs after a warm-up; the median CPU seconds go to
+    ``CPU[key]``."""
     fn()  # warm-up (numba compile / cache load)
-    times = []
+    times, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if key is not None:
+        CPU[key] = statistics.median(cpu)
     return statistics.median(times)
 
 
@@ -92,11 +100,11 @@ def peer_vqf(d):
             f.updateBatch(gyr, held(d["acc"][s]))
 
 
-def live_path(repeat: int) -> dict[str, float]:
+def live_path(repeat: int) -> dict[str, tuple[float, float]]:
     """What a live-tuning call computes first, for each filter: its joint angles at new gains on
     a simulated full-protocol recording (repeatability_flat: 18 sensors, ≈ 126 s) — through the
     filter's streamed form where it has one (the service's path, ``Evaluator.imu_angles``).
-    Median of ``repeat`` calls, each at gains of its own (none is cached)."""
+    Median wall-clock and CPU seconds of ``repeat`` calls, each at gains of its own (none is cached)."""
     import tempfile
     from pathlib import Path
 
@@ -112,14 +120,15 @@ def live_path(repeat: int) -> dict[str, float]:
         rec = "repeatability_flat"
         for name in ("madgwick", "gncf", "ekf"):
             ev.imu_angles(name, make_params(name, {gain[name]: base[name] * 0.9}), rec)  # compile, calibrate, lay out
-            times = []
+            times, cpu = [], []
             for i in range(repeat):
                 params = make_params(name, {gain[name]: base[name] * (1.0 + 0.01 * i)})
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 ev.imu_angles(name, params, rec)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 ev.forget(name, params, rec)
-            out[name] = statistics.median(times)
+            out[name] = statistics.median(times), statistics.median(cpu)
         n = ev.glove(rec).t_s.shape[0]
         print(f"live path: {rec}, {len(ev.glove(rec).sensors)} sensors × {n / 200.0:.0f} s")
     return out
@@ -137,8 +146,8 @@ def main() -> None:
     for name in ("madgwick", "gncf", "ekf"):
         rows[f"handbench {name}"] = timed(
             lambda name=name: run_filter(name, d["gyr"], d["acc"], d["mag"], rate_hz=RATE,
-                                         acc_rate_hz=RATE / 2), args.repeat)
-    rows["vqf (C++ batch)"] = timed(lambda: peer_vqf(d), args.repeat)
+                                         acc_rate_hz=RATE / 2), args.repeat, f"handbench {name}")
+    rows["vqf (C++ batch)"] = timed(lambda: peer_vqf(d), args.repeat, "vqf (C++ batch)")
     rows["imufusion (C, per-sample call)"] = timed(lambda: peer_imufusion(d), max(1, args.repeat // 2))
     if args.quick:
         t0 = time.perf_counter()
@@ -156,15 +165,17 @@ def main() -> None:
         print(f"{k:<{width}}  {v:9.4f}  {v / ours:21.1f}  {vqf_s / v:10.2f}")
     targets = {"handbench madgwick": 8.0, "handbench gncf": 2.0, "handbench ekf": 1.0}  # issue #21: × vqf's speed
     for k, lim in targets.items():
-        ratio = vqf_s / rows[k]
-        print(f"target {k} ≥ {lim:g}× vqf's speed: {'met' if ratio >= lim else 'NOT met'} ({ratio:.2f}×)")
+        ratio, ratio_cpu = vqf_s / rows[k], CPU["vqf (C++ batch)"] / CPU[k]
+        print(f"target {k} ≥ {lim:g}× vqf's speed: {'met' if ratio >= lim else 'NOT met'} ({ratio:.2f}×; "
+              f"in CPU time {1000 * CPU[k]:.1f} ms vs vqf {1000 * CPU['vqf (C++ batch)']:.1f} ms, {ratio_cpu:.2f}×)")
     ahrs_key = next(k for k in rows if k.startswith("ahrs"))
     fusion_key = next(k for k in rows if k.startswith("imufusion"))
     print(f"madgwick vs ahrs: {rows[ahrs_key] / ours:.0f}× (target ≥ 500×); "
           f"vs imufusion: {rows[fusion_key] / ours:.1f}× (target ≥ 10×)")
     if not args.no_live:
-        for name, t in live_path(max(args.repeat, 7)).items():
-            print(f"live path {name}: {1000 * t:.1f} ms (target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'})")
+        for name, (t, c) in live_path(max(args.repeat, 7)).items():
+            print(f"live path {name}: {1000 * t:.1f} ms, CPU {1000 * c:.1f} ms (target ≤ 10 ms: "
+                  f"{'met' if t <= 0.010 else 'NOT met'})")
 
 
 if __name__ == "__main__":
