@@ -2,15 +2,39 @@
 
 Runs handbench's three filters and, on the same data, the peers a user would pick instead:
 ``ahrs`` Madgwick (pure Python), ``imufusion`` (x-io Fusion, C, one Python call per sample) and
-``vqf`` (C++ batch).  Prints seconds (median of ``--repeat`` runs after a warm-up) and ratios.
+``vqf`` (C++ batch).  Prints seconds (median of ``--repeat`` runs after a warm-up), the same in CPU
+seconds of this process, and ratios; then the live path — each filter's joint angles at new gains
+on a simulated 126 s, 18-sensor recording, as a tuning call computes them (``--no-live`` skips it).
 
-    .venv/bin/python bench/filters.py [--repeat 5] [--quick]
+    .venv/bin/python bench/filters.py [--repeat 5] [--quick] [--no-live]
 
 ``--quick`` times ``ahrs`` on one sensor and scales by 18 (it takes ~30 s for all).
-The peers get acc/mag held to 200 Hz: their batch APIs need one rate.  Targets on a 2-core machine
-(issue #2): Madgwick ≤ 0.04 s, GN+CF ≤ 0.15 s, EKF ≤ 0.25 s.
-"""
+The peers get acc/mag held to 200 Hz: their batch APIs need one rate.  Targets (issue #21, the
+same run as the peers): Madgwick ≥ 8× vqf's speed, GN+CF ≥ 2×, EKF ≥ 1×; live path ≤ 10 ms per
+filter.
 
+Measured on this 2-core machine, shared and loaded (load average 6–7) — two runs each, the code
+before the SIMD lanes for GN+CF and the EKF (commit 8e98dda) and after, CPU ms of the process,
+vqf ÷ handbench in the same run in brackets:
+
+=========  ===========================  ===========================
+filter     before                       after
+=========  ===========================  ===========================
+Madgwick   23.7, 34.7 (7.4×, 7.3×)      22.1, 28.3 (8.3×, 7.5×)
+GN+CF      110.1, 123.2 (1.6×, 2.05×)   37.1, 46.5 (4.9×, 4.6×)
+EKF        147.7, 209.2 (1.19×, 1.21×)  47.6, 47.3 (3.9×, 4.5×)
+vqf        175.7, 252.9                 183.5, 212.4
+=========  ===========================  ===========================
+
+Live path, CPU ms per call (wall ms): before Madgwick 13.3, 18.9 (25.9, 30.3), GN+CF 113, 134
+(224, 190), EKF 157, 252 (313, 492); after Madgwick 14.3, 19.8 (22.3, 39.9), GN+CF 31.2, 41.7
+(49.2, 85.8), EKF 68.5, 66.4 (140, 166).  The ≤ 10 ms target is not met on this machine.  Under
+this load vqf ran 2–3× slower than in quiet sittings (0.13 s), more than handbench's kernels did,
+so every ratio to it here is larger than a quiet sitting would give (issue #21 measured Madgwick
+3.9×, GN+CF 1.5×, EKF 0.47× before); the before/after factors of one sitting — GN+CF 2.6–3.0×,
+EKF 3.1–4.4×, Madgwick 1.1–1.2× (1.2–1.4× CPU in three interleaved pairs of
+the call alone) — are the figures to carry over.
+"""
 from __future__ import annotations
 
 import argparse
