@@ -493,7 +493,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=list(METHODS), default="anatomical",
                    help="IMU joint angles: anatomical (default: the fingers' flexion from the segments' tilts, "
                         "free of heading drift; abduction and thumb from the relative rotation), relative (every "
-                        "DoF from the relative rotation) or the paper's roll differences (flexion only)")
+                        "DoF from the relative rotation), the paper's roll differences (flexion only), or opensense "
+                        "(OpenSim's IMU placement and inverse kinematics on the hand model: pip install -e "
+                        "'backend[opensim]'; ≈ 100× the cost, docs/science.md)")
     p.add_argument("--json", metavar="OUT", help="write every metric, the angle traces and the provenance to OUT")
     p.set_defaults(func=_cmd_evaluate)
 

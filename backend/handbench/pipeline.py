@@ -36,6 +36,9 @@ _SYNC_METHOD = "relative"  # through the relative decomposition (Evaluator._sync
 _MAX_BRIDGE_S = 0.1  # a longer gyro gap leaves its DoFs unmeasured (NaN) there
 _DRIFT_MIN_S = 180.0  # shortest VICON recording on which the clock drift is measured
 _TUNE_KEEP = 8  # tuned (filter, gains, recording) results kept in memory
+#: OpenSense's IK solves every this many glove samples and interpolates between (docs/science.md:
+#: the measured effect on the angles and the cost)
+OPENSENSE_STRIDE = 1
 
 
 class Evaluator:
@@ -44,18 +47,25 @@ class Evaluator:
 
     ``method``: the IMU joint angles' method (:data:`handbench.kinematics.joints.METHODS`):
     ``"anatomical"`` (the fingers' flexion from the segments' tilts, the rest from the relative
-    rotation), ``"relative"`` (every DoF from the relative rotation) or ``"paper"`` (difference of
-    roll angles)."""
+    rotation), ``"relative"`` (every DoF from the relative rotation), ``"paper"`` (difference of
+    roll angles) or ``"opensense"`` (OpenSim's IMU placement and inverse kinematics on the hand
+    model, :mod:`handbench.kinematics.opensense`; needs the ``opensim`` extra — without it the
+    constructor raises a ``ValueError`` saying how to install it).  With ``"opensense"`` the joint
+    angles cost far more than the filters (docs/science.md: measured), and the live retune path
+    recomputes them too: a retuned recording takes that long, with the same answer as a run."""
 
     def __init__(self, session_path: str | Path, *, method: str = "anatomical", progress=None):
         from collections import OrderedDict
 
         from handbench.io.session import load_session
-        from handbench.kinematics.joints import METHODS
+        from handbench.kinematics.joints import METHODS, method_problem
         from handbench.model.hand import load_hand_model
 
         if method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        problem = method_problem(method)
+        if problem:
+            raise ValueError(problem)
         self.method = method
         self.session = load_session(session_path)
         g = self.session.recordings[0].glove
@@ -79,6 +89,7 @@ class Evaluator:
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
         self._tuned_lock = threading.Lock()
+        self.joint_cpu_s: dict = {}  # (filter, params, recording) → CPU time (s) of its joint angles
 
     # ---- cached steps -------------------------------------------------------------------
     def glove(self, rec_id: str):
@@ -182,12 +193,14 @@ class Evaluator:
         its orientations; ``pooled`` and ``cancelled``: see :meth:`_run`."""
         import numpy as np
 
-        from handbench.kinematics.joints import DECOMPOSITIONS, imu_joint_angles
+        from handbench.kinematics.joints import DECOMPOSITIONS, OPENSIM_METHODS, imu_joint_angles
         key = (filter_name, params, rec_id)
         found = self._angles.get(key)
         if found is None:
             streamed = spec(filter_name).streamed_kernel() if self.method in DECOMPOSITIONS else None
-            if streamed is not None and key not in self._orient:
+            if self.method in OPENSIM_METHODS:
+                found = self._opensense(key, pooled=pooled, cancelled=cancelled)
+            elif streamed is not None and key not in self._orient:
                 pairs = self._joint_pairs(rec_id)
                 self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
                 inputs = self.prepared(rec_id)
@@ -200,6 +213,22 @@ class Evaluator:
             if blind is not None:  # a DoF whose sensor was silent for a while is not measured there
                 found = np.where(blind, np.nan, found)
             self._angles[key] = found
+        return found
+
+    def _opensense(self, key, *, pooled: bool, cancelled):
+        """One filter run's joint angles by OpenSense (:mod:`handbench.kinematics.opensense`), at
+        :data:`OPENSENSE_STRIDE`; its CPU time goes to :attr:`joint_cpu_s`."""
+        import time
+
+        from handbench.kinematics.opensense import opensense_joint_angles
+
+        filter_name, params, rec_id = key
+        q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
+        g = self.glove(rec_id)
+        t0 = time.thread_time()
+        found = opensense_joint_angles(q, g.sensors, self.model, g.t_s, rate_hz=g.gyr_rate_hz, stride=OPENSENSE_STRIDE,
+                                       cancelled=cancelled)
+        self.joint_cpu_s[key] = time.thread_time() - t0
         return found
 
     def _blind(self, rec_id: str):

@@ -36,7 +36,7 @@ class SessionInfo(BaseModel):
 
 
 #: the IMU joint-angle methods (handbench.kinematics.joints.METHODS)
-JointMethod = Literal["anatomical", "relative", "paper"]
+JointMethod = Literal["anatomical", "relative", "paper", "opensense"]
 
 
 class RunRequest(BaseModel):
@@ -47,7 +47,9 @@ class RunRequest(BaseModel):
     method: JointMethod = Field(
         "anatomical", description="IMU joint angles: anatomical (the fingers' flexion from the segments' tilts, free "
                                   "of heading drift; abduction and thumb from the relative rotation), relative (every "
-                                  "DoF from the relative rotation), or the paper's roll differences (flexion only)")
+                                  "DoF from the relative rotation), the paper's roll differences (flexion only), or opensense "
+                                  "(OpenSim's IMU placement and inverse kinematics on the hand model; needs the server's "
+                                  "opensim extra, and costs far more: docs/science.md)")
 
 
 class RunInfo(BaseModel):

@@ -41,6 +41,11 @@ Three methods (``imu_joint_angles(method=…)``):
   its fingers' flexion best with ``"paper"`` (no fade to a drifting relative rotation).
 * ``"paper"``: Kieliba et al.'s difference of roll angles for every joint (flexion only; see
   :func:`paper_roll`): for a finger joint the above without the fade.
+* ``"opensense"`` (beyond the paper): OpenSim's ``IMUPlacer`` and orientation-tracking inverse
+  kinematics on the subject's hand model — every DoF at once, least squares over all the sensors,
+  with the model's joint constraints (hinges, two-DoF MCPs, no twist).  Needs the optional
+  ``opensim`` package and the model and times, so it is not computed here:
+  :mod:`handbench.kinematics.opensense` (the :class:`~handbench.pipeline.Evaluator` calls it).
 """
 
 from __future__ import annotations
@@ -54,7 +59,8 @@ from numba import njit
 from handbench.kinematics._atan2 import atan2
 from handbench.kinematics.quaternion import quat_to_matrix
 
-__all__ = ["flexion_abduction", "imu_joint_angles", "JointPairs", "JOINT_CHAIN", "METHODS"]
+__all__ = ["flexion_abduction", "imu_joint_angles", "JointPairs", "JOINT_CHAIN", "METHODS", "OPENSIM_METHODS",
+           "method_problem"]
 
 #: proximal and distal sensor of each DoF (the hand unit a finger's MCP is measured against)
 JOINT_CHAIN = {
@@ -67,7 +73,9 @@ JOINT_CHAIN = {
 }
 #: segment pairs whose joint has two DoFs (flexion and abduction); the others are hinges
 #: the joint-angle methods (module docstring); the first is the default
-METHODS = ("anatomical", "relative", "paper")
+METHODS = ("anatomical", "relative", "paper", "opensense")
+#: the methods solved by OpenSim (:mod:`handbench.kinematics.opensense`), not by :func:`imu_joint_angles`
+OPENSIM_METHODS = ("opensense",)
 #: the ones that decompose the relative rotation
 DECOMPOSITIONS = ("anatomical", "relative")
 
@@ -305,6 +313,8 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
     first."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method in OPENSIM_METHODS:
+        raise ValueError(f"{method!r} needs the hand model and the times: handbench.kinematics.opensense")
     idx = {s: i for i, s in enumerate(sensors)}
     if method in DECOMPOSITIONS:
         spec = JointPairs.of(sensors, joint_names, rest, method=method)
@@ -324,6 +334,18 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
         d = roll[dist] - roll[prox]
         out[:, j] = (d + np.pi) % (2 * np.pi) - np.pi
     return out
+
+
+def method_problem(method: str) -> str | None:
+    """Why ``method`` cannot run here (its optional package is absent), or None."""
+    if method in OPENSIM_METHODS:
+        from handbench.export import require_opensim
+
+        try:
+            require_opensim()
+        except ImportError as e:
+            return f"the joint-angle method {method!r} needs OpenSim: {e}"
+    return None
 
 
 def unmeasured_dofs(bridged: np.ndarray, sensors, joint_names, longest: int) -> np.ndarray | None:

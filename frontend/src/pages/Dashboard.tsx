@@ -24,6 +24,7 @@ const METHOD_LABELS: Record<JointMethod, string> = {
   anatomical: "anatomical: fingers' flexion from tilts (default)",
   relative: "relative rotation, filters' headings as they are",
   paper: "paper: roll differences (flexion only)",
+  opensense: "OpenSense: OpenSim IMU placement + IK on the hand model (slow)",
 };
 type Gains = Record<Algorithm, Record<string, number>>;
 

@@ -49,9 +49,20 @@ def processable(session: dict, sid: str, *, full: bool) -> None:
                        "session_id")
 
 
+def method_available(method: str) -> None:
+    """A joint-angle method whose optional package the server lacks (``opensense`` without the
+    ``opensim`` extra) is a 409 saying how to install it, before any work starts."""
+    from handbench.kinematics.joints import method_problem
+
+    problem = method_problem(method)
+    if problem:
+        raise ApiError(409, "method_unavailable", problem, "method")
+
+
 def evaluator_or_409(app, sid: str, method: str = "anatomical"):
     """The session's evaluator; a session that cannot be processed (or was deleted meanwhile) is
     a 409 / 404 saying so, not a server error."""
+    method_available(method)
     try:
         return app.state.jobs.evaluator(sid, method)
     except FileNotFoundError:

@@ -12,7 +12,7 @@ from fastapi.responses import StreamingResponse
 from handbench.api.encoding import encode_traces
 from handbench.api.errors import error_responses
 from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
-from handbench.api.routes import attachment, check_overrides, evaluator_or_409, finished, found, has_recording, processable
+from handbench.api.routes import attachment, check_overrides, evaluator_or_409, finished, found, has_recording, method_available, processable
 
 router = APIRouter(tags=["runs"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -27,6 +27,7 @@ def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
     store = request.app.state.store
     processable(found(store.session(session_id), "session", session_id, "session_id"), session_id, full=True)
     check_overrides(body.filters, body.overrides)
+    method_available(body.method)
     rid = request.app.state.jobs.start(session_id, body.model_dump())
     return RunInfo(**store.run(rid))
 

@@ -11,7 +11,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import StudyInfo, StudyRequest, StudyStatistics
-from handbench.api.routes import attachment, check_overrides, finished, found, processable, short
+from handbench.api.routes import attachment, check_overrides, finished, found, method_available, processable, short
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 ERRORS = error_responses(400, 404, 409, 422)
@@ -42,6 +42,7 @@ def create_study(request: Request, body: StudyRequest) -> StudyInfo:
     for s in body.session_ids:
         processable(store.session(s), s, full=True)
     check_overrides(body.filters, body.overrides)
+    method_available(body.method)
     params = body.model_dump()
     stid = store.add_study(body.name, params)
     request.app.state.jobs.start_study(stid, params)

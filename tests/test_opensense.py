@@ -1,0 +1,129 @@
+"""The joint-angle method ``opensense`` (OpenSim's IMUPlacer + orientation-tracking IK on the hand
+model, :mod:`handbench.kinematics.opensense`) against known answers: sensor orientations made by
+handbench's forward kinematics from known joint angles come back as those angles; the in-memory IK
+is what OpenSim's own ``IMUInverseKinematicsTool`` computes from the same files; the method is
+selectable from the CLI and the API; without the ``opensim`` package every way in says how to
+install it.  (The accuracy against the simulator's truth and the cost: bench/joint_methods.py.)"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from handbench.export import require_opensim
+from handbench.kinematics.opensense import opensense_joint_angles
+from handbench.kinematics.quaternion import quat_from_axis_angle, quat_mul
+from handbench.model import load_hand_model
+
+osim = require_opensim()  # absent: an ImportError saying how to install the extra (CI installs it)
+
+
+def _known_motion(model, n=300, rate=100.0, seed=3, start_flat=True):
+    """Joint angles from the flat hand (the calibration pose) to a random posture within the
+    model's limits and back, the whole hand turning in the earth frame meanwhile; the sensors'
+    orientations (calibrated: their segment's axes) by the model's forward kinematics."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / rate
+    lim = model.joint_limits_rad
+    far = np.where(np.abs(lim[:, 1]) >= np.abs(lim[:, 0]), lim[:, 1], lim[:, 0])  # each DoF's wider side
+    target = far * rng.uniform(0.3, 0.8, lim.shape[0])
+    s = np.clip((t - 0.3) / (t[-1] - 0.3), 0.0, 1.0)[:, None]
+    angles = target * np.sin(np.pi * s) ** 2 if start_flat else target * (0.5 + 0.5 * np.sin(np.pi * s))
+    q_seg, _ = model.forward_kinematics(angles)  # segment → hand
+    hand = quat_mul(quat_from_axis_angle([0.0, 0.0, 1.0], 0.7 + 0.4 * t),  # heading turns, the hand tilts
+                    quat_from_axis_angle([1.0, 0.0, 0.0], 0.3 * np.sin(2.0 * t)))
+    q = quat_mul(hand[:, None], q_seg[:, list(model.sensor_segment)]).transpose(1, 0, 2)  # (S, N, 4) sensor → earth
+    return t, angles, q
+
+
+def test_recovers_the_joint_angles_it_was_made_from():
+    """Exact data: the IK's optimum is the true posture, so what is left is the solver's stopping
+    tolerance.  At accuracy 1e-10 every DoF comes back to 1e-5 rad (the placement is exact too:
+    the motion starts flat, the model's default pose); at the tool's 1e-4 to 0.1° — the size of
+    the step the assembler still takes at that tolerance (measured 0.034°)."""
+    model = load_hand_model(0.19)
+    t, angles, q = _known_motion(model)
+    tight = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10)
+    assert np.max(np.abs(tight - angles)) < 1e-5
+    default = opensense_joint_angles(q, model.sensor_names, model, t)
+    assert np.max(np.abs(default - angles)) < np.radians(0.1)
+    assert np.all(np.ptp(angles, axis=0) > np.radians(3))  # every DoF moved: each one's sign and axis tested
+
+
+def test_placement_zeroes_the_start_pose():
+    """OpenSense's placement takes the first frames as the model's default pose: a recording that
+    starts in another posture gives angles relative to it (the IMUPlacer's offsets absorb it)."""
+    model = load_hand_model(0.19)
+    t, angles, q = _known_motion(model, start_flat=False)
+    got = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01)
+    # at the start every angle is zero, where the truth is half the target
+    assert np.max(np.abs(got[0])) < 1e-5
+    assert np.max(np.abs(angles[0])) > np.radians(10)
+
+
+def test_in_memory_ik_is_opensims_imu_inverse_kinematics_tool(tmp_path):
+    """The same placed model and orientation file through OpenSim's IMUInverseKinematicsTool
+    (its .mot, degrees) give the angles of the in-memory solver (same solver, same accuracy)."""
+    model = load_hand_model(0.21)
+    t, _, q = _known_motion(model, n=120, seed=5)
+    ours = opensense_joint_angles(q, model.sensor_names, model, t, workdir=tmp_path)
+    placed = osim.Model(str(tmp_path / "hand_placed.osim"))  # kept: the tool holds a reference only
+    tool = osim.IMUInverseKinematicsTool()
+    tool.setModel(placed)
+    tool.set_orientations_file(str(tmp_path / "orientations.sto"))
+    tool.set_results_directory(str(tmp_path / "ik"))
+    tool.set_sensor_to_opensim_rotations(osim.Vec3(0.0, 0.0, 0.0))
+    tool.run(False)
+    mot = osim.TimeSeriesTable(str(tmp_path / "ik" / "ik_orientations.mot"))
+    labels = list(mot.getColumnLabels())
+    got = mot.getMatrix().to_numpy()
+    theirs = np.radians(np.column_stack([got[:, labels.index(n)] for n in model.joint_names]))
+    assert theirs.shape == ours.shape
+    assert np.max(np.abs(theirs - ours)) < 1e-6  # the .mot's printed precision
+
+
+def test_a_dof_without_its_sensors_is_nan():
+    model = load_hand_model(0.19)
+    t, angles, q = _known_motion(model, n=60)
+    keep = [i for i, s in enumerate(model.sensor_names) if s != "R_INT"]
+    got = opensense_joint_angles(q[keep], [model.sensor_names[i] for i in keep], model, t, accuracy=1e-10)
+    names = model.joint_names
+    for j, n in enumerate(names):
+        if n in ("R_PIP", "R_DIP"):
+            assert np.all(np.isnan(got[:, j]))
+        elif n[0] != "R":
+            assert np.max(np.abs(got[:, j] - angles[:, j])) < 1e-4
+
+
+def test_bad_input_is_refused():
+    model = load_hand_model(0.19)
+    t, _, q = _known_motion(model, n=20)
+    with pytest.raises(ValueError, match="orientations must be"):
+        opensense_joint_angles(q[:, :10], model.sensor_names, model, t)
+    with pytest.raises(ValueError, match="not on the hand model"):
+        opensense_joint_angles(q, ["X_Y", *model.sensor_names[1:]], model, t)
+    with pytest.raises(ValueError, match="stride"):
+        opensense_joint_angles(q, model.sensor_names, model, t, stride=0)
+
+
+# ---- without OpenSim ------------------------------------------------------------------------------
+
+def test_without_opensim_every_way_in_says_how_to_install_it(monkeypatch, tmp_path):
+    from fastapi.testclient import TestClient  # noqa: F401  (the API part below)
+
+    from handbench.api.app import SAMPLE_SESSION
+    from handbench.cli import main
+    from handbench.kinematics.joints import method_problem
+    from handbench.pipeline import Evaluator
+
+    monkeypatch.setitem(sys.modules, "opensim", None)  # `import opensim` now fails, as when it is absent
+    with pytest.raises(ImportError, match=r"pip install"):
+        require_opensim()
+    assert "backend[opensim]" in method_problem("opensense")
+    assert method_problem("anatomical") is None
+    with pytest.raises(ValueError, match=r"opensense.*needs OpenSim.*pip install"):
+        Evaluator(SAMPLE_SESSION, method="opensense")
+    assert main(["evaluate", str(SAMPLE_SESSION), "--method", "opensense", "--json", str(tmp_path / "r.json")]) != 0
+    assert not (tmp_path / "r.json").exists()
