@@ -52,15 +52,21 @@ def test_recovers_the_joint_angles_it_was_made_from():
     assert np.all(np.ptp(angles, axis=0) > np.radians(3))  # every DoF moved: each one's sign and axis tested
 
 
-def test_placement_zeroes_the_start_pose():
-    """OpenSense's placement takes the first frames as the model's default pose: a recording that
-    starts in another posture gives angles relative to it (the IMUPlacer's offsets absorb it)."""
+def test_placement_keeps_the_anatomical_calibrations_zero():
+    """A recording that starts in another posture than the flat hand: the default placement takes
+    the start pose from the calibrated orientations (their segment's axes), so the true angles come
+    back whatever the start; OpenSense's own (``first_frames``: the model's neutral pose) makes the
+    start pose the zero instead — every angle is zero at the start, where the truth is not."""
     model = load_hand_model(0.19)
     t, angles, q = _known_motion(model, start_flat=False)
-    got = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01)
-    # at the start every angle is zero, where the truth is half the target
-    assert np.max(np.abs(got[0])) < 1e-5
     assert np.max(np.abs(angles[0])) > np.radians(10)
+    got = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01)
+    assert np.max(np.abs(got - angles)) < 1e-5
+    zeroed = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01,
+                                    placement="first_frames")
+    assert np.max(np.abs(zeroed[0])) < 1e-5
+    with pytest.raises(ValueError, match="placement"):
+        opensense_joint_angles(q, model.sensor_names, model, t, placement="nope")
 
 
 def test_in_memory_ik_is_opensims_imu_inverse_kinematics_tool(tmp_path):
@@ -111,9 +117,11 @@ def test_bad_input_is_refused():
 # ---- without OpenSim ------------------------------------------------------------------------------
 
 def test_without_opensim_every_way_in_says_how_to_install_it(monkeypatch, tmp_path):
-    from fastapi.testclient import TestClient  # noqa: F401  (the API part below)
+    from fastapi.testclient import TestClient
+    from test_api import zip_of
 
-    from handbench.api.app import SAMPLE_SESSION
+    from handbench.api.app import SAMPLE_SESSION, create_app
+    from handbench.api.settings import Settings
     from handbench.cli import main
     from handbench.kinematics.joints import method_problem
     from handbench.pipeline import Evaluator
@@ -127,3 +135,106 @@ def test_without_opensim_every_way_in_says_how_to_install_it(monkeypatch, tmp_pa
         Evaluator(SAMPLE_SESSION, method="opensense")
     assert main(["evaluate", str(SAMPLE_SESSION), "--method", "opensense", "--json", str(tmp_path / "r.json")]) != 0
     assert not (tmp_path / "r.json").exists()
+    app = create_app(Settings(data_dir=tmp_path / "data", import_sample=False))
+    with TestClient(app, base_url="http://localhost") as c:
+        sid = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")}).json()["id"]
+        for path, body in ((f"/api/sessions/{sid}/runs", {"filters": ["madgwick"], "method": "opensense"}),
+                           (f"/api/sessions/{sid}/retune", {"filter": "madgwick", "recording": "circular_pointing",
+                                                            "method": "opensense"})):
+            r = c.post(path, json=body)
+            assert r.status_code == 409, r.text
+            assert r.json()["code"] == "method_unavailable" and r.json()["field"] == "method"
+            assert "pip install" in r.json()["message"]
+        assert c.get(f"/api/sessions/{sid}/runs").json() == []  # nothing was started
+
+
+# ---- through the evaluation, the CLI, the API and the report ----------------------------------------
+
+@pytest.fixture(scope="module")
+def short_subject(tmp_path_factory):
+    from handbench.simulate.session import write_subject
+
+    return write_subject(tmp_path_factory.mktemp("sim"), 0, 7, "short")
+
+
+def test_table_ii_and_the_report_with_opensense(short_subject, tmp_path):
+    """``handbench evaluate --method opensense`` on a simulated short-protocol session: Table II of
+    the OpenSense angles, which are OpenSense's (the traces are opensense_joint_angles of the
+    filter's orientations) and near the simulator's truth — the fingers' flexion in the static
+    grasps within 3° on average in this ideal profile (measured 0.9°, the anatomical method 0.75°:
+    the filters' orientation error is about a degree; a wrong sign or axis anywhere is tens of degrees), — and the session report
+    names the method."""
+    import json
+
+    from handbench.cli import main
+    from handbench.kinematics.resample import lerp_columns
+    from handbench.pipeline import Evaluator, make_params
+    from handbench.report.session_html import render_session_html
+    from handbench.simulate.truth import load_truth
+
+    out = tmp_path / "r.json"
+    assert main(["evaluate", str(short_subject), "--filters", "madgwick", "--method", "opensense", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["method"] == "opensense" and doc["provenance"]["joint_angles"] == "opensense"
+    table = doc["algorithms"]["madgwick"]["table_ii"]
+    assert all(v is not None and np.all(np.isfinite(v)) for v in table.values())
+
+    tr = doc["traces"]["madgwick"]["static_grasps"]
+    imu = np.radians(np.array(tr["imu_deg"]))
+    ev = Evaluator(short_subject)  # the anatomical evaluator: its orientations are the filter's, method-free
+    g = ev.glove("static_grasps")
+    q, _ = ev.orientations("madgwick", make_params("madgwick"), "static_grasps")
+    from handbench.kinematics.opensense import opensense_joint_angles
+
+    direct = opensense_joint_angles(q, g.sensors, ev.model, g.t_s, rate_hz=g.gyr_rate_hz)
+    t = np.array(tr["t_s"])
+    lo = np.clip(np.searchsorted(g.t_s, t, side="right") - 1, 0, g.t_s.shape[0] - 2)
+    w = (t - g.t_s[lo]) / (g.t_s[lo + 1] - g.t_s[lo])
+    want = lerp_columns(np.ascontiguousarray(direct.T), lo, w, scale=1.0).T
+    assert np.max(np.abs(imu - want)) < 1e-9  # the run's angles are OpenSense's
+
+    truth = load_truth(short_subject / "truth" / "static_grasps.npz")
+    true = lerp_columns(np.ascontiguousarray(truth["joint_angles_rad"].T), lo, w, scale=1.0).T
+    names = ev.model.joint_names
+    fingers = [j for j, n in enumerate(names) if n[0] in "IMRL" and not n.endswith("_abd")]
+    err = np.degrees(np.nanmean(np.abs(imu[:, fingers] - true[:, fingers])))
+    assert err < 3.0, err
+
+    html = render_session_html(doc)
+    assert "Joint angles: opensense" in html
+
+
+def test_the_api_retunes_with_opensense(tmp_path):
+    """The method chosen in the API is the one computed: the dashboard's live retune with
+    ``opensense`` gives the OpenSense angles of the filter's orientations at the new gains."""
+    from fastapi.testclient import TestClient
+    from test_api import zip_of
+
+    from handbench.api.app import SAMPLE_SESSION, create_app
+    from handbench.api.encoding import decode_array
+    from handbench.api.settings import Settings
+    from handbench.kinematics.resample import lerp_columns
+    from handbench.pipeline import make_params
+
+    app = create_app(Settings(data_dir=tmp_path / "data", import_sample=False))
+    with TestClient(app, base_url="http://localhost") as c:
+        sid = c.post("/api/sessions", files={"file": ("S01.zip", zip_of(SAMPLE_SESSION), "application/zip")}).json()["id"]
+        r = c.post(f"/api/sessions/{sid}/retune", json={"filter": "madgwick", "params": {"beta": 0.05},
+                                                       "recording": "circular_pointing", "method": "opensense"})
+        assert r.status_code == 200, r.text
+        body = r.json()
+        assert body["metrics"]["pointing_rmse_deg"] > 0
+        imu = decode_array(body["traces"]["imu_deg"])  # (20, T) float32
+        ev = app.state.jobs.evaluator(sid, "opensense")
+        q, _ = ev.orientations("madgwick", make_params("madgwick", {"beta": 0.05}), "circular_pointing")
+        g = ev.glove("circular_pointing")
+        direct = opensense_joint_angles(q, g.sensors, ev.model, g.t_s, rate_hz=g.gyr_rate_hz)
+        tr = body["traces"]
+        t = tr["t0_s"] + np.arange(tr["n"]) / tr["rate_hz"]
+        lo = np.clip(np.searchsorted(g.t_s, t, side="right") - 1, 0, g.t_s.shape[0] - 2)
+        w = (t - g.t_s[lo]) / (g.t_s[lo + 1] - g.t_s[lo])
+        want = lerp_columns(np.ascontiguousarray(direct.T), lo, w, scale=180.0 / np.pi)
+        assert np.max(np.abs(imu - want)) < 1e-3  # float32 of degrees
+        anat = c.post(f"/api/sessions/{sid}/retune", json={"filter": "madgwick", "params": {"beta": 0.05},
+                                                          "recording": "circular_pointing"}).json()
+        assert np.max(np.abs(decode_array(anat["traces"]["imu_deg"]) - imu)) > 1.0  # another method's angles

@@ -90,6 +90,8 @@ class Evaluator:
         self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
         self._tuned_lock = threading.Lock()
         self.joint_cpu_s: dict = {}  # (filter, params, recording) → CPU time (s) of its joint angles
+        #: OpenSense's placement (:data:`handbench.kinematics.opensense.PLACEMENTS`; bench/joint_methods.py compares them)
+        self.opensense_placement = "anatomical"
 
     # ---- cached steps -------------------------------------------------------------------
     def glove(self, rec_id: str):
@@ -227,7 +229,7 @@ class Evaluator:
         g = self.glove(rec_id)
         t0 = time.thread_time()
         found = opensense_joint_angles(q, g.sensors, self.model, g.t_s, rate_hz=g.gyr_rate_hz, stride=OPENSENSE_STRIDE,
-                                       cancelled=cancelled)
+                                       placement=self.opensense_placement, cancelled=cancelled)
         self.joint_cpu_s[key] = time.thread_time() - t0
         return found
 

@@ -13,15 +13,26 @@ Per recording and filter:
    rotation of the earth frame, as OpenSense's ``sensor_to_opensim_rotations`` and heading
    correction are for a body model: the model's default pose (all coordinates 0 = the flat hand,
    the zero of every handbench angle) is then the pose the glove is in at the start.
-3. **Placement** (``IMUPlacer``): OpenSense's own, from the first frames — every handbench
-   recording starts with the flat hand (the filters start from it:
-   :func:`~handbench.kinematics.joints.aligned_initial_orientations`), which is the model's default
-   pose, so the placer's calibration pose is the model's.  Its input is one row, each sensor's
-   mean orientation over the first :data:`CALIBRATION_S` (the placer reads the first row only;
-   the mean keeps one sample's noise out).  The orientations are those of the *calibrated*
-   sensors (handbench's anatomical calibration, Kieliba et al. eqs. 4–6, has already turned each
-   sensor's axes into its segment's), so the placer's offsets are small: the residual of that
-   calibration and of the filter's start, which the placer folds into each sensor's mounting.
+3. **Placement** (``IMUPlacer``, on one row: each sensor's mean orientation over the first
+   :data:`CALIBRATION_S` — every handbench recording starts with the hand flat and still, and the
+   placer reads the first row only; the mean keeps one sample's noise out).  The placer takes the
+   model's default pose as the pose the subject holds in that row and sets each ``<sensor>_imu``
+   frame's rotation so that the model, in that pose, reproduces the data.  Two choices of that
+   pose (``placement``):
+
+   * ``"anatomical"`` (the default): the pose handbench's anatomical calibration sees at the start
+     — the relative decomposition (:func:`~handbench.kinematics.joints.imu_joint_angles`,
+     ``"relative"``) of the calibrated orientations in the calibration window.  The orientations
+     are those of the *calibrated* sensors (Kieliba et al. eqs. 4–6 have turned each sensor's axes
+     into its segment's, from the anatomical calibration's own static pose and flexions), so the
+     placer's offsets keep that sensor-to-segment alignment: they come out as the identity up to
+     what the model's joints cannot represent (a segment's twist, a hinge's abduction), and the
+     angles are on the same zero as the other methods'.
+   * ``"first_frames"``: OpenSense's own workflow — the default pose is the model's neutral one
+     (all coordinates 0, the flat hand), so whatever the subject's "flat" hand really is at the
+     start (fingers spread a few degrees, the thumb abducted 20°) becomes the zero of every angle.
+     Measured against the simulator's truth this puts each DoF off by its start angle (docs/science.md),
+     so it is not the default; it is what a user of OpenSense's GUI gets.
 4. **IK**: OpenSim's ``InverseKinematicsSolver`` with an ``OrientationsReference`` (every sensor
    weighted 1) and no markers — what ``IMUInverseKinematicsTool`` runs, at its accuracy
    (:data:`ACCURACY`), assembled at the first frame and tracked frame by frame, in memory (the
@@ -49,12 +60,14 @@ import numpy as np
 
 from handbench.kinematics.quaternion import quat_conj, quat_mul, quat_normalize
 
-__all__ = ["opensense_joint_angles", "ACCURACY", "CALIBRATION_S", "placement_offsets"]
+__all__ = ["opensense_joint_angles", "ACCURACY", "CALIBRATION_S", "PLACEMENTS", "placement_offsets"]
 
 #: IMUInverseKinematicsTool's accuracy (OpenSim 4.6: fixed at 1e-4 in the tool)
 ACCURACY = 1e-4
 #: the calibration pose's length at the start of a recording (s): the flat hand
 CALIBRATION_S = 0.25
+#: the placer's calibration pose (module docstring); the first is the default
+PLACEMENTS = ("anatomical", "first_frames")
 #: the frames solved between two progress calls
 _CHUNK = 500
 
@@ -103,6 +116,7 @@ def _body_path(model, sensor: str) -> str:
 
 def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, rate_hz: float | None = None,
                            stride: int = 1, accuracy: float = ACCURACY, calibration_s: float = CALIBRATION_S,
+                           placement: str = "anatomical",
                            progress: Callable[[int, int], None] | None = None,
                            cancelled: Callable[[], bool] | None = None, keep: dict | None = None,
                            workdir: str | Path | None = None) -> np.ndarray:
@@ -117,7 +131,7 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
     them; by default a private temporary folder, removed."""
     from handbench.export import require_opensim
     from handbench.export.osim import write_osim
-    from handbench.kinematics.joints import JOINT_CHAIN
+    from handbench.kinematics.joints import JOINT_CHAIN, imu_joint_angles
 
     osim = require_opensim()
     q = np.asarray(q, dtype=np.float64)
@@ -132,6 +146,8 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
     if stride < 1:
         raise ValueError(f"stride must be ≥ 1, got {stride}")
     rate = float(rate_hz) if rate_hz else float((n - 1) / (t_s[-1] - t_s[0]))
+    if placement not in PLACEMENTS:
+        raise ValueError(f"placement must be one of {', '.join(PLACEMENTS)}, got {placement!r}")
     known = set(model.sensor_names)
     unknown = [s for s in sensors if s not in known]
     if unknown:
@@ -144,13 +160,21 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
     qg = quat_mul(to_ground, q)
     cal = quat_mul(to_ground, cal)
 
+    pose = None
+    if placement == "anatomical":  # the calibration pose as the anatomical calibration's frames see it
+        rest = {s: model.segment_rest[model.sensor_segment[model.sensor_names.index(s)]] for s in sensors}
+        rest = {s: r for s, r in rest.items() if abs(r[0]) < 1.0 - 1e-12}
+        start = imu_joint_angles(cal[:, None], sensors, model.joint_names, "relative", rest)[0]
+        pose = {name: float(v) for name, v in zip(model.joint_names, start) if np.isfinite(v)}
+
     frames = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     joint_names = model.joint_names
     out = np.full((frames.shape[0], len(joint_names)), np.nan)
     t0 = time.thread_time()
     with tempfile.TemporaryDirectory(prefix="handbench-opensense-") as private:
         tmp = Path(workdir) if workdir is not None else Path(private)
-        osim_path = write_osim(model, tmp / "hand.osim", name="handbench_hand_opensense", free_root=True)
+        osim_path = write_osim(model, tmp / "hand.osim", name="handbench_hand_opensense", free_root=True,
+                               default_pose=pose)
         _write_quaternions(tmp / "calibration.sto", t_s[:1], sensors, cal[:, None], rate)
         _write_quaternions(tmp / "orientations.sto", t_s[frames], sensors, qg[:, frames], rate / stride)
 
