@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from handbench import pipeline
 from handbench.kinematics.joints import METHODS, imu_joint_angles, method_problem
+from handbench.kinematics.opensense import PLACEMENTS
 from handbench.pipeline import Evaluator, make_params
 from handbench.simulate.realism import Realism
 from handbench.simulate.session import write_subject
@@ -40,8 +42,12 @@ def main() -> None:
     ap.add_argument("--realism", choices=["ideal", "paper"], default="ideal", help="the simulator's profile")
     ap.add_argument("--methods", nargs="+", choices=list(METHODS), default=None,
                     help="methods to compare (default: every one that can run here)")
-    ap.add_argument("--placement", default="anatomical", help="OpenSense's placement (anatomical or first_frames)")
+    ap.add_argument("--placement", choices=PLACEMENTS, default=PLACEMENTS[0], help="OpenSense's placement")
+    ap.add_argument("--stride", type=int, default=1,
+                    help="OpenSense solves every STRIDE-th frame and interpolates (bench/opensense_cost.py measures "
+                         "the effect; it bounds the change of a mean absolute error)")
     args = ap.parse_args()
+    pipeline.OPENSENSE_STRIDE = args.stride
     methods = tuple(args.methods or [m for m in METHODS if method_problem(m) is None])
     for m in methods:
         if method_problem(m):
@@ -80,7 +86,7 @@ def main() -> None:
                                                      else float("nan"))
             print(f"subject {i + 1}/{args.subjects} done", flush=True)
     print(f"\nmean |IMU − true| (°), {args.subjects} subjects, {args.protocol} protocol, realism {args.realism}"
-          + (f", OpenSense placement {args.placement}" if "opensense" in methods else ""))
+          + (f", OpenSense placement {args.placement}, stride {args.stride}" if "opensense" in methods else ""))
     for g in groups:
         for rid in RECORDINGS:
             print(f"\n{g + ', ' + rid:<38}" + "".join(f"{f:>10}" for f in FILTERS))
@@ -90,7 +96,8 @@ def main() -> None:
                     for f in FILTERS}
             print(f"  {'best':<36}" + "".join(f"{best[f]:>10}" for f in FILTERS))
     if any(cost.values()):
-        print("\nCPU time of the joint angles per recording (mean over the subjects; the filter's own beside)")
+        print(f"\nCPU time of the joint angles per recording (mean over the subjects; the filter's own beside; "
+              f"OpenSense at stride {args.stride})")
         print(f"{'recording, filter':<30}{'frames':>8}{'filter s':>10}{'anatomical ms':>15}{'opensense s':>13}"
               f"{'ms/frame':>10}{'× anatomical':>14}{'× filter':>10}")
         for (rid, f), rows in cost.items():
