@@ -11,8 +11,10 @@ Per recording and filter:
 2. **Ground**: every orientation is re-expressed in the hand's frame at the calibration pose
    (the first hand unit's mean orientation over the first :data:`CALIBRATION_S`), one fixed
    rotation of the earth frame, as OpenSense's ``sensor_to_opensim_rotations`` and heading
-   correction are for a body model: the model's default pose (all coordinates 0 = the flat hand,
-   the zero of every handbench angle) is then the pose the glove is in at the start.
+   correction are for a body model: the model's root is then at its default (0) at the start, and
+   its Euler singularity (the middle rotation, about z, at ±90°) far from where the hand goes — in
+   the simulated protocol the hand turns at most 85° from its start, the middle angle within
+   −50…0°.
 3. **Placement** (``IMUPlacer``, on one row: each sensor's mean orientation over the first
    :data:`CALIBRATION_S` — every handbench recording starts with the hand flat and still, and the
    placer reads the first row only; the mean keeps one sample's noise out).  The placer takes the
@@ -26,17 +28,20 @@ Per recording and filter:
      are those of the *calibrated* sensors (Kieliba et al. eqs. 4–6 have turned each sensor's axes
      into its segment's, from the anatomical calibration's own static pose and flexions), so the
      placer's offsets keep that sensor-to-segment alignment: they come out as the identity up to
-     what the model's joints cannot represent (a segment's twist, a hinge's abduction), and the
-     angles are on the same zero as the other methods'.
+     what the model's joints cannot represent (a segment's twist, a hinge's abduction) and the
+     filter's start — within 1.9° on a simulated short-protocol subject (Madgwick, pointing) —
+     and the angles are on the same zero as the other methods'.
    * ``"first_frames"``: OpenSense's own workflow — the default pose is the model's neutral one
      (all coordinates 0, the flat hand), so whatever the subject's "flat" hand really is at the
-     start (fingers spread a few degrees, the thumb abducted 20°) becomes the zero of every angle.
+     start (fingers spread a few degrees, the thumb abducted 20°) becomes the zero of every angle
+     (the placer's offsets: up to 27°, the thumb's, on the same subject).
      Measured against the simulator's truth this puts each DoF off by its start angle (docs/science.md),
      so it is not the default; it is what a user of OpenSense's GUI gets.
 4. **IK**: OpenSim's ``InverseKinematicsSolver`` with an ``OrientationsReference`` (every sensor
    weighted 1) and no markers — what ``IMUInverseKinematicsTool`` runs, at its accuracy
    (:data:`ACCURACY`), assembled at the first frame and tracked frame by frame, in memory (the
-   tool writes and re-reads files; the result is the same to 1e-9 rad: tested).  The coordinates
+   tool writes and re-reads files; the result is the tool's to the .mot's printed precision, 1e-6 rad:
+   tested).  The coordinates
    are read in radians (OpenSim's internal unit); their names are handbench's DoFs, and the
    model's rotations are handbench's (abduction about x, then flexion about z: the exported
    model's fingertips agree with handbench's forward kinematics to 1e-12 m), so no sign changes.
