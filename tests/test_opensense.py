@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from handbench.export import require_opensim
-from handbench.kinematics.opensense import opensense_joint_angles
+from handbench.kinematics.opensense import opensense_joint_angles, placement_offsets
 from handbench.kinematics.quaternion import quat_from_axis_angle, quat_mul
 from handbench.model import load_hand_model
 
@@ -60,11 +60,18 @@ def test_placement_keeps_the_anatomical_calibrations_zero():
     model = load_hand_model(0.19)
     t, angles, q = _known_motion(model, start_flat=False)
     assert np.max(np.abs(angles[0])) > np.radians(10)
-    got = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01)
+    keep = {}
+    got = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01, keep=keep)
     assert np.max(np.abs(got - angles)) < 1e-5
+    # exact calibrated data: the placer leaves every sensor on its segment's axes
+    off = placement_offsets(keep["model"], model.sensor_names)
+    assert max(1.0 - abs(v[0]) for v in off.values()) < 1e-12
     zeroed = opensense_joint_angles(q, model.sensor_names, model, t, accuracy=1e-10, calibration_s=0.01,
-                                    placement="first_frames")
+                                    placement="first_frames", keep=keep)
     assert np.max(np.abs(zeroed[0])) < 1e-5
+    # … because the placer turned the sensors by the start pose (the thumb's: its CMC abduction and more)
+    off = placement_offsets(keep["model"], model.sensor_names)
+    assert np.degrees(2 * np.arccos(abs(off["T_DST"][0]))) > 10
     with pytest.raises(ValueError, match="placement"):
         opensense_joint_angles(q, model.sensor_names, model, t, placement="nope")
 
@@ -184,8 +191,6 @@ def test_table_ii_and_the_report_with_opensense(short_subject, tmp_path):
     ev = Evaluator(short_subject)  # the anatomical evaluator: its orientations are the filter's, method-free
     g = ev.glove("static_grasps")
     q, _ = ev.orientations("madgwick", make_params("madgwick"), "static_grasps")
-    from handbench.kinematics.opensense import opensense_joint_angles
-
     direct = opensense_joint_angles(q, g.sensors, ev.model, g.t_s, rate_hz=g.gyr_rate_hz)
     t = np.array(tr["t_s"])
     lo = np.clip(np.searchsorted(g.t_s, t, side="right") - 1, 0, g.t_s.shape[0] - 2)

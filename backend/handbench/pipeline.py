@@ -402,6 +402,7 @@ class Evaluator:
                 if old[1] != make_params(old[0]):  # the paper's gains stay: evaluate() uses them
                     self._orient.pop(old, None)
                     self._angles.pop(old, None)
+                    self.joint_cpu_s.pop(old, None)
         return out
 
     def forget(self, filter_name: str, params, rec_id: str) -> None:
@@ -410,6 +411,7 @@ class Evaluator:
         if params != make_params(filter_name):
             self._orient.pop((filter_name, params, rec_id), None)
             self._angles.pop((filter_name, params, rec_id), None)
+            self.joint_cpu_s.pop((filter_name, params, rec_id), None)
 
     def traces(self, filter_name: str, params, rec_id: str, *, rate_hz: float = 20.0) -> dict:
         """IMU and optical joint angles (deg) of one recording on a common glove-time grid
