@@ -46,6 +46,11 @@ Three methods (``imu_joint_angles(method=…)``):
   with the model's joint constraints (hinges, two-DoF MCPs, no twist).  Needs the optional
   ``opensim`` package and the model and times, so it is not computed here:
   :mod:`handbench.kinematics.opensense` (the :class:`~handbench.pipeline.Evaluator` calls it).
+  Measured as above (``bench/joint_methods.py --methods anatomical opensense --stride 8``): the
+  fingers' flexion at ``--realism paper`` 4.60 / 17.24 / 5.39 / 4.59°, ideal 2.16 / 8.37 / 2.70 /
+  0.83° — it fits whole orientations, so the phalanges' heading drift enters as in ``"relative"``
+  — but the static grasps' abduction better than the relative decomposition's (paper 5.10 / 16.68 /
+  6.29 / 4.97° against 5.78 / 28.35 / 6.86 / 7.32°); ≈ 8,700× the anatomical method's CPU.
 """
 
 from __future__ import annotations
