@@ -119,6 +119,12 @@ def test_bad_input_is_refused():
         opensense_joint_angles(q, ["X_Y", *model.sensor_names[1:]], model, t)
     with pytest.raises(ValueError, match="stride"):
         opensense_joint_angles(q, model.sensor_names, model, t, stride=0)
+    with pytest.raises(ValueError, match="times must increase"):
+        opensense_joint_angles(q, model.sensor_names, model, t[::-1])
+    bad = q.copy()
+    bad[3, 5, 0] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        opensense_joint_angles(bad, model.sensor_names, model, t)
 
 
 # ---- without OpenSim ------------------------------------------------------------------------------

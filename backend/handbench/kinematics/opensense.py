@@ -147,6 +147,10 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
         raise ValueError(f"orientations must be ({len(sensors)}, {n}, 4), got {q.shape}")
     if n < 2:
         raise ValueError("OpenSense needs at least two samples")
+    if not np.all(np.diff(t_s) > 0):
+        raise ValueError("the times must increase")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("an orientation is not finite")
     stride = int(stride)
     if stride < 1:
         raise ValueError(f"stride must be ≥ 1, got {stride}")
@@ -209,17 +213,17 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
     times = list(o_refs.getTimes())
     state.setTime(times[0])
     solver.assemble(state)
-    for start in range(0, len(times), _CHUNK):
+    for first in range(0, len(times), _CHUNK):
         if cancelled is not None and cancelled():
             from handbench.runner import Cancelled
 
             raise Cancelled()
-        for k in range(start, min(start + _CHUNK, len(times))):
+        for k in range(first, min(first + _CHUNK, len(times))):
             state.setTime(times[k])
             solver.track(state)
             out[k, present] = [c.getValue(state) for c in handles]
         if progress is not None:
-            progress(min(start + _CHUNK, len(times)), len(times))
+            progress(min(first + _CHUNK, len(times)), len(times))
     if keep is not None:
         keep["model"] = calibrated
         keep["ik_cpu_s"] = time.thread_time() - t0
