@@ -72,11 +72,11 @@ SNAPSHOT = """(testid) => { const el = document.querySelector(`[data-testid=${te
   return tr ? Array.from(tr.y.slice(0, 2000)).join(',') : ''; }"""
 
 
-def wait_health(base: str, proc: subprocess.Popen, timeout: float = 120) -> float:
+def wait_health(base: str, proc: subprocess.Popen, timeout: float = 900) -> float:
     t0 = time.time()
     while True:
         try:
-            if httpx.get(f"{base}/api/health", timeout=1).status_code == 200:
+            if httpx.get(f"{base}/api/health", timeout=1).json().get("ready"):  # kernels compiled
                 return time.time() - t0
         except httpx.HTTPError:
             pass
@@ -172,7 +172,8 @@ def main() -> None:
         try:
             ready_s = wait_health(base, proc)
             sid = wait_sample_processed(base)
-            print(f"service ready after {ready_s:.1f} s; sample processed after {time.time() - t_start:.1f} s")
+            print(f"service ready (live kernels compiled or loaded) after {ready_s:.1f} s; sample processed after "
+                  f"{time.time() - t_start:.1f} s")
             gains = {f["name"]: f["gains"][0]["name"] for f in httpx.get(f"{base}/api/filters").json()}
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS)

@@ -305,3 +305,19 @@ def test_download_names_survive_any_subject_id():
     h = attachment('handbench-Łukasz "x"\n.html')["Content-Disposition"]
     h.encode("latin-1")  # an HTTP header must be; the subject id need not
     assert 'filename="handbench-_ukasz_x_.html"' in h and "filename*=UTF-8''handbench-%C5%81ukasz%20%22x%22%0A.html" in h
+
+
+def test_the_service_compiles_the_live_kernels_before_it_says_ready(tmp_path):
+    """Serving starts the warm-up: /api/health says ready once every streamed (live-path) kernel
+    is compiled or loaded, so that the first gain change does not wait for a compiler."""
+    from handbench import runner
+    from handbench.filters.registry import registry
+
+    streamed = {f"{n}:streamed" for n, s in registry().items() if s.streamed is not None}
+    assert streamed >= {"ekf:streamed", "gncf:streamed", "madgwick:streamed"}
+    with TestClient(create_app(Settings(data_dir=tmp_path, import_sample=False)), base_url="http://localhost") as c:
+        t0 = time.time()
+        while not c.get("/api/health").json()["ready"]:
+            assert time.time() - t0 < 900, "the warm-up did not end"
+            time.sleep(0.2)
+        assert streamed <= runner._COMPILED

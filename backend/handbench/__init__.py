@@ -6,3 +6,7 @@ plots.  See ``handbench.kinematics.frames`` for the one earth frame used inside.
 """
 
 __version__ = "0.1.0"
+
+from handbench import _numba_cache  # noqa: E402  (numba's cache keyed on the whole package's source)
+
+_numba_cache.configure()

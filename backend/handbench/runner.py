@@ -18,6 +18,7 @@ class Cancelled(Exception):
 _POOL = None
 _POOL_LOCK = threading.Lock()
 _COMPILED: set[str] = set()  # kernels this process has compiled or loaded
+_COMPILING: dict[str, threading.Lock] = {}  # one lock per kernel: one compilation, whichever thread asks first
 _IN_FLIGHT = [0]  # pooled runs in progress
 _IN_FLIGHT_LOCK = threading.Lock()
 
@@ -37,9 +38,14 @@ def _pool():
 def compiled_once(what: str, compile_it: Callable[[], Any]) -> None:
     """``compile_it()`` the first time ``what`` is asked for in this process (a kernel compiled or
     loaded on a short input, so that no timing and no waiting request pays for it)."""
-    if what not in _COMPILED:
-        compile_it()
-        _COMPILED.add(what)
+    if what in _COMPILED:
+        return
+    with _IN_FLIGHT_LOCK:
+        lock = _COMPILING.setdefault(what, threading.Lock())
+    with lock:  # a request arriving while the warm-up compiles this kernel waits for it, not compiles twice
+        if what not in _COMPILED:
+            compile_it()
+            _COMPILED.add(what)
 
 
 def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bool] | None, what: str,

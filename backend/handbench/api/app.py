@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import hmac
 import json
+import logging
+import threading
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -24,6 +26,7 @@ from handbench.api.viewers import Viewers
 __all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
 
 SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulated" / "S01"
+log = logging.getLogger("handbench.api")
 SAMPLE_NAME = "sample session"  # the name the bundled sample is stored under on first start
 FRONTEND_DIST = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
@@ -34,6 +37,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # serving: compile the live path's kernels beside the first requests (health says when)
+        threading.Thread(target=warm_up, name="handbench-warm-up", daemon=True).start()
         yield
         app.state.viewers.close_all()  # stop every viser server with the service
 
@@ -50,9 +55,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
               filters.router, exports.router, imports.router):
         app.include_router(r)
 
+    warm = threading.Event()  # the live path's kernels compiled (or loaded): the first move is as fast
+
+    def warm_up() -> None:
+        from handbench.warmup import compile_live_kernels
+
+        try:
+            compile_live_kernels()
+        except Exception:  # a kernel that fails here fails on first use too, with its own message
+            log.exception("compiling the live path's kernels at start-up failed")
+        finally:
+            warm.set()
+
+    app.state.warm = warm
+
     @app.get("/api/health", tags=["meta"])
     def health() -> dict:
-        return {"status": "ok", "version": __version__}
+        """Alive (always 200); ``ready``: the live tuning kernels are compiled, so a gain change
+        is answered at its usual speed."""
+        return {"status": "ok", "version": __version__, "ready": warm.is_set()}
 
     if settings.access_token:  # an empty token is no token (and refused beyond loopback)
         token = settings.access_token.encode()
