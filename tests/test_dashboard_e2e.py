@@ -290,7 +290,7 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.get_by_test_id("dof").select_option("I_MCP_flex")
 
     # the study page
-    page.get_by_role("link", name="Study").click()
+    page.get_by_role("link", name="Study", exact=True).click()
     page.get_by_role("heading", name="Study").wait_for()
     assert page.get_by_role("button", name="Create study (0 chosen)").is_disabled()
     page.screenshot(path=str(ARTIFACTS / "study.png"), full_page=True)
@@ -315,7 +315,7 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     # the Content-Security-Policy lets through everything the pages need (a refusal is logged)
     page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
     page.goto(service + "/")
-    page.get_by_role("link", name="Study").click()
+    page.get_by_role("link", name="Study", exact=True).click()
     for sid in ids:
         page.locator("label.check", has_text=sid).locator("input").check()
     page.get_by_test_id("study-include-vqf").check()  # VQF, beyond the paper, in the statistics too
