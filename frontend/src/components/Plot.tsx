@@ -11,8 +11,10 @@ function cursorShape(x: number) {
 /** A plotly figure, redrawn (Plotly.react) only when `fig` or `height` is a new value — keep them
  *  memoised.  `cursor` (x, seconds) is the shared timeline's vertical line: moving it relayouts that
  *  one shape, never the data. */
-export const Plot = memo(function Plot({ fig, testId, cursor, height = 320 }: {
+export const Plot = memo(function Plot({ fig, testId, cursor, height = 320, deferred = false }: {
   fig: Figure; testId: string; cursor?: number | null; height?: number;
+  /** draw after the browser has painted what else changed (a figure beside the one the user moves) */
+  deferred?: boolean;
 }) {
   const ref = useRef<HTMLDivElement>(null);
   const drawn = useRef(false);
@@ -30,10 +32,13 @@ export const Plot = memo(function Plot({ fig, testId, cursor, height = 320 }: {
     const el = ref.current!;
     const own = ((fig.layout as { shapes?: object[] }).shapes ?? []) as object[];
     const shapes = withCursor ? [...own, cursorShape(at.current ?? 0)] : own;
-    void Plotly.react(el, fig.data, { ...fig.layout, height, autosize: true, shapes }, CONFIG).then(() => {
+    const draw = () => void Plotly.react(el, fig.data, { ...fig.layout, height, autosize: true, shapes }, CONFIG).then(() => {
       drawn.current = true;
     });
-  }, [fig, height, withCursor]);
+    if (!deferred || !drawn.current) return draw();
+    const id = setTimeout(draw, 60); // after the next frame: the tuned trace is on screen first
+    return () => clearTimeout(id);
+  }, [fig, height, withCursor, deferred]);
   useEffect(() => {
     const el = ref.current!;
     return () => Plotly.purge(el);

@@ -233,6 +233,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     if (result) for (const a of ALGORITHMS) if (result.algorithms[a]) m[a] = merged(result.algorithms[a].metrics, tuned[a]?.metrics);
     return m;
   }, [result, tuned]);
+  const tunedNames = useMemo(() => Object.keys(tuned) as Algorithm[], [tuned]);
   const allDofs = useMemo(() => Object.values(runTraces).find((d) => d?.dofs.length)?.dofs ?? [], [runTraces]);
   const shownDofs = useMemo(() => chosenDofs(dof, allDofs), [dof, allDofs]);
   const rec = session?.recordings.find((r) => r.id === recording);
@@ -394,7 +395,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
               {viewer && <iframe ref={viewerRef} title="3D hands" src={viewerUrl(viewer)} data-testid="viewer" allow="fullscreen" allowFullScreen />}
               <Timeline duration={duration} t={t} onTime={onTime} />
             </div>
-            <TableII result={result} metrics={metrics} tunedFor={Object.keys(tuned) as Algorithm[]} />
+            <TableII result={result} metrics={metrics} tunedFor={tunedNames} />
           </section>
           <Figures metrics={metrics} />
         </>
@@ -431,8 +432,9 @@ function useStableFigure(fig: Figure): Figure {
   return useMemo(() => JSON.parse(key) as Figure, [key]);
 }
 
-/** The paper's figures (Figs. 4–8) of this session; each redrawn only when its own numbers change. */
-function Figures({ metrics }: { metrics: Record<Algorithm, Metrics> }) {
+/** The paper's figures (Figs. 4–8) of this session; each redrawn only when its own numbers change,
+ *  after the tuned filter's own plot (deferred: the trace a slider moves is drawn first). */
+const Figures = memo(function Figures({ metrics }: { metrics: Record<Algorithm, Metrics> }) {
   const dof = useStableFigure(dofErrors(metrics));
   const pose = useStableFigure(poseErrors(metrics));
   const flat = useStableFigure(repeatability(metrics, "flat"));
@@ -440,16 +442,16 @@ function Figures({ metrics }: { metrics: Record<Algorithm, Metrics> }) {
   const pointing = useStableFigure(pointingRmse(metrics));
   return (
     <section className="figs">
-      <Plot fig={dof} testId="fig-dof-errors" />
-      <Plot fig={pose} testId="fig-pose-errors" />
-      <Plot fig={flat} testId="fig-repeat-flat" />
-      <Plot fig={clenched} testId="fig-repeat-clenched" />
-      <Plot fig={pointing} testId="fig-pointing" />
+      <Plot fig={dof} testId="fig-dof-errors" deferred />
+      <Plot fig={pose} testId="fig-pose-errors" deferred />
+      <Plot fig={flat} testId="fig-repeat-flat" deferred />
+      <Plot fig={clenched} testId="fig-repeat-clenched" deferred />
+      <Plot fig={pointing} testId="fig-pointing" deferred />
     </section>
   );
-}
+});
 
-function TableII({ result, metrics, tunedFor }: { result: RunResult; metrics: Record<Algorithm, Metrics>; tunedFor: Algorithm[] }) {
+const TableII = memo(function TableII({ result, metrics, tunedFor }: { result: RunResult; metrics: Record<Algorithm, Metrics>; tunedFor: Algorithm[] }) {
   const algos = ALGORITHMS.filter((a) => result.algorithms[a]);
   return (
     <table className="table-ii" data-testid="table-ii">
@@ -470,4 +472,4 @@ function TableII({ result, metrics, tunedFor }: { result: RunResult; metrics: Re
       </tbody>
     </table>
   );
-}
+});
