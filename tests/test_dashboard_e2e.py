@@ -353,6 +353,14 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     assert page.get_by_test_id("optimise-warning-madgwick").inner_text() == " ".join(m["warnings"])
     page.screenshot(path=str(ARTIFACTS / "optimise.png"), full_page=True)
 
+    # the study's angles exported from the page: one folder per subject in one zip
+    with page.expect_download(timeout=400_000) as dl:
+        page.get_by_test_id(f"export-study-{study['id']}").click()
+    import zipfile
+    names = zipfile.ZipFile(dl.value.path()).namelist()
+    assert dl.value.suggested_filename == "handbench-my_study-csv.zip"
+    assert {n.split("/")[1] for n in names if n.count("/") >= 2} == {"S01", "S02", "S03"}, names
+
     # a study can be deleted (its sessions stay)
     page.once("dialog", lambda d: d.accept())
     page.get_by_test_id(f"delete-study-{study['id']}").click()

@@ -91,3 +91,41 @@ def test_export_route_refuses_bad_input_with_a_message(api):
         assert r.status_code == 409 and r.json()["code"] == "busy"
     finally:
         _busy(app).discard(sid)
+
+
+def test_a_study_exports_every_session_in_one_zip(api, tmp_path):
+    """A study's export: one folder per subject at the study's gains and method, the files parse;
+    a deleted session is named in excluded.json; a filter the study did not run is a 422."""
+    import json
+
+    import pandas as pd
+
+    from handbench.simulate.session import write_subject
+
+    c, app, sid = api
+    other = c.post("/api/sessions", files={"file": ("S02.zip", zip_of(write_subject(tmp_path / "sim", 1, 5, "short")),
+                                                     "application/zip")})
+    assert other.status_code == 201, other.text
+    gone = c.post("/api/sessions", files={"file": ("S03.zip", zip_of(write_subject(tmp_path / "sim", 2, 6, "short")),
+                                                    "application/zip")}).json()["id"]
+    params = {"filters": ["madgwick", "ekf"], "overrides": {"madgwick": {"beta": 0.05}}, "method": "anatomical",
+              "name": "pilot", "session_ids": [sid, other.json()["id"], gone]}
+    stid = app.state.store.add_study("pilot", params)
+    assert c.delete(f"/api/sessions/{gone}").status_code == 204
+    r = c.post(f"/api/studies/{stid}/export", json={"format": "csv", "filters": ["madgwick"]})
+    assert r.status_code == 200, r.text
+    assert 'filename="handbench-pilot-csv.zip"' in r.headers["content-disposition"]
+    z = zipfile.ZipFile(io.BytesIO(r.content))
+    z.extractall(tmp_path / "out")
+    root = tmp_path / "out" / "pilot-csv"
+    assert sorted(p.name for p in root.iterdir()) == ["S01", "S02", "excluded.json"]
+    assert json.loads((root / "excluded.json").read_text()) == [{"session": gone, "reason": "deleted after the study was made"}]
+    for subject in ("S01", "S02"):
+        meta = json.loads((root / subject / "export.json").read_text())
+        assert meta["subject"] == subject and meta["joint_angles_method"] == "anatomical"
+        assert set(meta["algorithms"]) <= {"madgwick", "optical"} and meta["algorithms"]["madgwick"]["params"]["beta"] == 0.05
+        angles = pd.read_csv(root / subject / "angles.csv")
+        assert set(angles["algorithm"]) == set(meta["algorithms"]) and np.isfinite(angles["angle_deg"]).mean() > 0.9
+    r = c.post(f"/api/studies/{stid}/export", json={"format": "csv", "filters": ["gncf"]})
+    assert r.status_code == 422 and "did not evaluate gncf" in r.json()["message"]
+    assert c.post("/api/studies/nope/export", json={"format": "csv"}).status_code == 404

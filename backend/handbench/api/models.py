@@ -215,6 +215,12 @@ class ExportRequest(RunRequest):
                                                      "static grasps, pointing)")
 
 
+class StudyExportRequest(BaseModel):
+    """What to export of a study: every session's angles in one zip, at the study's gains and method."""
+    format: ExportFormat = Field(description="as for a session's export (docs/formats.md)")
+    filters: list[FilterName] | None = Field(None, min_length=1, description="default: the study's filters")
+
+
 class StudyInfo(BaseModel):
     id: str
     name: str

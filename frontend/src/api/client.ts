@@ -168,6 +168,16 @@ export async function downloadExport(sessionId: string, body: ExportRequestBody,
   saveBlob(data as Blob, filename(response.headers.get("content-disposition")));
 }
 
+/** Build a study's export (every session, at the study's gains and method) and save it. */
+export async function downloadStudyExport(studyId: string, body: Schemas["StudyExportRequest"],
+  filename: (disposition: string | null) => string): Promise<void> {
+  const { data, error, response } = await api.POST("/api/studies/{study_id}/export", {
+    params: { path: { study_id: studyId } }, body, parseAs: "blob",
+  });
+  if (error || !data) throw new Error(errorText(error, `export failed (HTTP ${response.status})`));
+  saveBlob(data as Blob, filename(response.headers.get("content-disposition")));
+}
+
 function saveBlob(blob: Blob, filename: string): void {
   const url = URL.createObjectURL(blob);
   const a = document.createElement("a");

@@ -1,5 +1,6 @@
 import { useCallback, useEffect, useState } from "react";
-import { api, download, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
+import { api, download, downloadStudyExport, errorText, type Schemas, type SessionInfo, type StudyInfo } from "../api/client";
+import { EXPORT_FORMATS, exportFileName, type ExportFormat } from "../lib/exports";
 import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
 import { ALGORITHMS, BEYOND_PAPER, LABELS } from "../lib/algorithms";
@@ -17,6 +18,8 @@ export function StudyPage() {
   const [open, setOpen] = useState<StudyInfo | null>(null);
   const [stats, setStats] = useState<Stats | null>(null);
   const [extra, setExtra] = useState<Set<string>>(new Set()); // comparators beyond the paper to include
+  const [exportFormat, setExportFormat] = useState<ExportFormat>("csv");
+  const [exporting, setExporting] = useState<string | null>(null); // the study whose angles are being exported
 
   const load = useCallback(async () => {
     const [s, st] = await Promise.all([api.GET("/api/sessions"), api.GET("/api/studies")]);
@@ -46,6 +49,19 @@ export function StudyPage() {
     if (error) return setError(errorText(error));
     await load();
     await show(data);
+  };
+
+  const exportAngles = async (st: StudyInfo) => {
+    if (exporting) return;
+    setExporting(st.id);
+    setError(null);
+    try {
+      await downloadStudyExport(st.id, { format: exportFormat }, (d) => exportFileName(d, st.name, exportFormat));
+    } catch (e) {
+      setError(e instanceof Error ? e.message : String(e));
+    } finally {
+      setExporting(null);
+    }
   };
 
   const remove = async (st: StudyInfo) => {
@@ -91,6 +107,12 @@ export function StudyPage() {
       </fieldset>
       {error && <p className="error" role="alert">{error}</p>}
       <h2>Studies</h2>
+      <label>Angles exported as{" "}
+        <select value={exportFormat} onChange={(e) => setExportFormat(e.target.value as ExportFormat)} data-testid="study-export-format">
+          {(Object.keys(EXPORT_FORMATS) as ExportFormat[]).map((f) => <option key={f} value={f}>{EXPORT_FORMATS[f]}</option>)}
+        </select>
+      </label>
+      {exporting && <progress data-testid="study-export-busy" aria-label="building the study's export" />}
       <table className="list">
         <thead><tr><th>Name</th><th>Status</th><th>Sessions</th><th>Algorithms</th><th /></tr></thead>
         <tbody>
@@ -111,6 +133,9 @@ export function StudyPage() {
                     HTML with 3D replay
                   </button>
                 )}
+                <button type="button" data-testid={`export-study-${st.id}`} disabled={!!exporting} aria-busy={exporting === st.id}
+                  title="Every session's joint angles at the study's gains and method, one folder per subject (docs/formats.md)"
+                  onClick={() => void exportAngles(st)}>{exporting === st.id ? "Exporting angles…" : "Export angles"}</button>
                 <button type="button" data-testid={`delete-study-${st.id}`} disabled={st.status === "queued" || st.status === "running"}
                   onClick={() => void remove(st)} aria-label={`delete study ${st.name}`}>Delete</button>
               </td>

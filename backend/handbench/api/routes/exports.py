@@ -1,5 +1,5 @@
-"""Exports: a stored session's joint angles (and sensor orientations) as a zip of CSV, OpenSim
-.mot/.osim, OpenSense .sto or C3D files (:mod:`handbench.export`; docs/formats.md)."""
+"""Exports: a stored session's (or a whole study's) joint angles and sensor orientations as a zip of
+CSV, OpenSim .mot/.osim, OpenSense .sto or C3D files (:mod:`handbench.export`; docs/formats.md)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import errno
 import shutil
 import threading
 import zipfile
+from pathlib import Path
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
@@ -14,7 +15,7 @@ from starlette.background import BackgroundTask
 from starlette.concurrency import run_in_threadpool
 
 from handbench.api.errors import ApiError, error_responses
-from handbench.api.models import ExportRequest
+from handbench.api.models import ExportRequest, StudyExportRequest
 from handbench.api.routes import attachment, check_overrides, evaluator_or_409, found, has_recording, processable
 
 router = APIRouter(tags=["exports"])
@@ -73,6 +74,77 @@ def _build(app, session_id: str, subject: str, body: ExportRequest):
         with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=6) as z:
             for f in files:
                 z.write(f, f"{folder.name}/{f.relative_to(folder).as_posix()}")
+        return tmp, path
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if e.errno in (errno.ENOSPC, errno.EFBIG):
+            raise ApiError(507, "disk_full", "the server's disk is full: the export could not be written", "format") from None
+        raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+@router.post("/api/studies/{study_id}/export",
+             responses={**error_responses(404, 409, 422, 507), 200: {"content": {"application/zip": {}},
+                                                                     "description": "the files, zipped"}})
+async def export_study_files(request: Request, study_id: str, body: StudyExportRequest):
+    """Every session of a study exported at the study's gains and joint-angle method, one folder per
+    subject (``<study>-<format>/<subject>/``) and ``excluded.json`` naming any session that could
+    not be exported and why; minutes for a large study (each session's filters run)."""
+    store = request.app.state.store
+    study = found(store.study(study_id), "study", study_id, "study_id")
+    params = study["params"]
+    filters = body.filters or params["filters"]
+    unknown = sorted(set(filters) - set(params["filters"]))
+    if unknown:
+        raise ApiError(422, "invalid_request", f"the study did not evaluate {', '.join(unknown)}: choose among "
+                       f"{', '.join(params['filters'])}", "filters")
+    key = f"study:{study_id}"
+    with _guard:
+        busy = _busy(request.app)
+        if key in busy:
+            raise ApiError(409, "busy", f"an export of study {study_id} is being built: wait for it", "study_id")
+        busy.add(key)
+    try:
+        tmp, path = await run_in_threadpool(_build_study, request.app, study, filters, body.format)
+    finally:
+        with _guard:
+            busy.discard(key)
+    return FileResponse(path, media_type="application/zip", headers=attachment(path.name),
+                        background=BackgroundTask(shutil.rmtree, tmp, ignore_errors=True))
+
+
+def _build_study(app, study: dict, filters: list[str], fmt: str):
+    import json
+
+    from handbench.export import export_study
+    from handbench.export.files import safe_name
+
+    store = app.state.store
+    params = study["params"]
+    stored = [sid for sid in params["session_ids"] if store.session(sid) is not None]
+    if not stored:
+        raise ApiError(409, "not_processable", f"none of study {study['id']}'s sessions is stored any more", "study_id")
+    tmp = store.tmpdir()
+    try:
+        folder = tmp / f"{safe_name(study['name'])}-{fmt}"
+        done = export_study([store.session_dir(sid) for sid in stored], folder, fmt, filters=filters,
+                            overrides=params.get("overrides") or {}, method=params.get("method", "anatomical"))
+        gone = [{"session": sid, "reason": "deleted after the study was made"} for sid in params["session_ids"]
+                if sid not in stored]
+        # a session's folder is named by its id: the service's ids in the answer, never its paths
+        excluded = gone + [{"session": Path(e["session"]).name, "reason": e["reason"]} for e in done["excluded"]]
+        if not done["written"]:
+            raise ApiError(409, "not_processable", "no session of the study could be exported: " +
+                           "; ".join(f"{e['session']}: {e['reason']}" for e in excluded), "study_id")
+        if excluded:
+            (folder / "excluded.json").write_text(json.dumps(excluded, indent=1), encoding="utf-8")
+        path = tmp / f"handbench-{safe_name(study['name'])}-{fmt}.zip"
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=6) as z:
+            for f in sorted(folder.rglob("*")):
+                if f.is_file():
+                    z.write(f, f"{folder.name}/{f.relative_to(folder).as_posix()}")
         return tmp, path
     except OSError as e:
         shutil.rmtree(tmp, ignore_errors=True)
