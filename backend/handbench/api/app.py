@@ -58,9 +58,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     warm = threading.Event()  # the live path's kernels compiled (or loaded): the first move is as fast
 
     def warm_up() -> None:
+        import time
+
         from handbench.warmup import compile_live_kernels
 
         try:
+            # after the runs under way (the sample's on first start): compiling beside them would
+            # slow them (numba's compiler holds the interpreter); a tune call meanwhile compiles its own
+            t0 = time.monotonic()
+            while app.state.jobs.running and time.monotonic() - t0 < 900:
+                time.sleep(0.5)
             compile_live_kernels()
         except Exception:  # a kernel that fails here fails on first use too, with its own message
             log.exception("compiling the live path's kernels at start-up failed")

@@ -60,6 +60,11 @@ class Jobs:
             for k in [k for k in self._evaluators if k.startswith(f"{sid}:")]:
                 del self._evaluators[k]
 
+    @property
+    def running(self) -> bool:
+        """A session's run is queued or in progress."""
+        return bool(self._cancel)
+
     def start(self, sid: str, params: dict) -> str:
         rid = self.store.add_run(sid, params)
         self._cancel[rid] = threading.Event()
