@@ -36,10 +36,10 @@ def test_the_folder_changes_with_any_source_file_and_old_ones_go(tmp_path, monke
     third = _numba_cache.configure(root)
     assert third != second
     monkeypatch.delenv("NUMBA_CACHE_DIR")
-    (root / "report.py").write_text("x = 1\n")  # not the numerical core, no numba: the compiled kernels stay
+    (root / "report.py").write_text("x = 1  # numba is only mentioned\n")  # not the core, no numba: kept
     assert _numba_cache.configure(root) == third
     monkeypatch.delenv("NUMBA_CACHE_DIR")
-    (root / "report.py").write_text("from numba import njit\n")  # but a module using numba counts
+    (root / "report.py").write_text("x = 1\nfrom numba import njit\n")  # but a module importing numba counts
     assert _numba_cache.configure(root) != third
 
 

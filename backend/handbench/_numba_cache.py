@@ -5,7 +5,7 @@ callee (a filter step a fused kernel inlines) and the caller's stale machine cod
 (the pitfall noted in handbench.fused and in the developers' notes).  Here the cache lives in a
 folder named after a digest of the numerical core's source — every module of the subpackages
 compiled code lives in or reads constants from (:data:`NUMERICAL`), and any other module that
-mentions numba — so an edit there starts a fresh cache (everything recompiles once), while an
+imports numba — so an edit there starts a fresh cache (everything recompiles once), while an
 edit of the service, the CLI or the reports keeps the compiled kernels.
 Folders of older digests are removed.  A ``NUMBA_CACHE_DIR`` the user set is kept as it is; where
 the package's folder is not writable (an installed wheel), numba's default is left alone.
@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
+_USES_NUMBA = re.compile(rb"^\s*(from numba\b|import numba\b)", re.M)  # an import, not a mention
 #: the subpackages whose modules compiled kernels are, call or take constants from
 NUMERICAL = ("filters", "fused", "kinematics", "calibration", "metrics", "model")
 
@@ -31,7 +33,7 @@ def source_digest(root: Path = _PACKAGE) -> str:
     for p in sorted(root.rglob("*.py")):
         rel = p.relative_to(root)
         data = p.read_bytes()
-        if rel.parts[0] in NUMERICAL or b"numba" in data or b"njit" in data:
+        if rel.parts[0] in NUMERICAL or _USES_NUMBA.search(data):
             h.update(rel.as_posix().encode())
             h.update(data)
     return h.hexdigest()[:16]
