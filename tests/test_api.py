@@ -46,7 +46,9 @@ def client(tmp_path_factory):
         yield c
 
 
-def wait(client, run_id, timeout=180):
+def wait(client, run_id, timeout=600):
+    """A run's end (the bound only catches a hang: the first run on a fresh checkout compiles every
+    kernel — minutes on 2 loaded cores — which later processes load from numba's cache)."""
     t0 = time.time()
     while time.time() - t0 < timeout:
         r = client.get(f"/api/runs/{run_id}").json()
