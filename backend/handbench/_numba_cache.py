@@ -39,9 +39,10 @@ def source_digest(root: Path = _PACKAGE) -> str:
     return h.hexdigest()[:16]
 
 
-def configure(root: Path = _PACKAGE) -> Path | None:
-    """Point numba at ``<package>/__pycache__/numba-<digest>`` (before numba is imported); the
-    folder, or None when the user's setting or an unwritable package leaves numba's default."""
+def configure(root: Path = _PACKAGE, *, reload_numba: bool = True) -> Path | None:
+    """Point numba at ``<package>/__pycache__/numba-<digest>`` (before numba is imported; if it
+    was, and ``reload_numba``, numba reads its settings again); the folder, or None when the user's
+    setting or an unwritable package leaves numba's default."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
     base = root / "__pycache__"
@@ -58,7 +59,7 @@ def configure(root: Path = _PACKAGE) -> Path | None:
     os.environ["NUMBA_CACHE_DIR"] = str(target)
     import sys
 
-    if "numba" in sys.modules:  # imported before handbench: make it read the setting again
+    if reload_numba and "numba" in sys.modules:  # imported before handbench: make it read the setting again
         from numba.core import config
 
         config.reload_config()
