@@ -57,6 +57,14 @@ async def export_session_files(request: Request, session_id: str, body: ExportRe
                         background=BackgroundTask(shutil.rmtree, tmp, ignore_errors=True))
 
 
+def _zipped(folder: Path, files, path: Path) -> Path:
+    """``files`` (inside ``folder``) zipped into ``path`` under ``<folder name>/``."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=6) as z:
+        for f in files:
+            z.write(f, f"{folder.name}/{f.relative_to(folder).as_posix()}")
+    return path
+
+
 def _build(app, session_id: str, subject: str, body: ExportRequest):
     from handbench.export import export_session
     from handbench.export.files import safe_name
@@ -70,11 +78,7 @@ def _build(app, session_id: str, subject: str, body: ExportRequest):
                                    overrides=body.overrides, method=body.method, evaluator=ev)
         except ValueError as e:  # what the data cannot give (a recording that cannot be synchronised, …)
             raise ApiError(409, "not_processable", str(e), "session_id") from None
-        path = tmp / f"handbench-{safe_name(subject)}-{body.format}.zip"
-        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=6) as z:
-            for f in files:
-                z.write(f, f"{folder.name}/{f.relative_to(folder).as_posix()}")
-        return tmp, path
+        return tmp, _zipped(folder, files, tmp / f"handbench-{safe_name(subject)}-{body.format}.zip")
     except OSError as e:
         shutil.rmtree(tmp, ignore_errors=True)
         if e.errno in (errno.ENOSPC, errno.EFBIG):
@@ -140,12 +144,8 @@ def _build_study(app, study: dict, filters: list[str], fmt: str):
                            "; ".join(f"{e['session']}: {e['reason']}" for e in excluded), "study_id")
         if excluded:
             (folder / "excluded.json").write_text(json.dumps(excluded, indent=1), encoding="utf-8")
-        path = tmp / f"handbench-{safe_name(study['name'])}-{fmt}.zip"
-        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=6) as z:
-            for f in sorted(folder.rglob("*")):
-                if f.is_file():
-                    z.write(f, f"{folder.name}/{f.relative_to(folder).as_posix()}")
-        return tmp, path
+        return tmp, _zipped(folder, sorted(f for f in folder.rglob("*") if f.is_file()),
+                            tmp / f"handbench-{safe_name(study['name'])}-{fmt}.zip")
     except OSError as e:
         shutil.rmtree(tmp, ignore_errors=True)
         if e.errno in (errno.ENOSPC, errno.EFBIG):
