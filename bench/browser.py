@@ -31,8 +31,14 @@ from pathlib import Path
 import httpx
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-WEBGL_ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-              "--no-first-run", "--disable-background-networking", "--disable-component-update"]
+# Chromium as it sets itself up on a machine without a GPU (software compositing), WebGL allowed on
+# its software rasteriser (SwiftShader: without the flag a GPU-less Chromium refuses WebGL).
+# ``--gpu-compositing`` forces the compositor onto SwiftShader's GL as well, as the UI tests do —
+# a slower set-up here: every frame then composites the whole window in software GL
+# (SkiaOutputSurface SwapBuffers 60–280 ms a frame in a trace on this machine).
+BASE_ARGS = ["--no-sandbox", "--enable-unsafe-swiftshader", "--no-first-run", "--disable-background-networking",
+             "--disable-component-update"]
+GPU_COMPOSITING_ARGS = ["--use-gl=angle", "--use-angle=swiftshader"]
 TARGET_MS = {"madgwick": 150.0, "gncf": 150.0, "ekf": 250.0, "vqf": 250.0}
 
 # In the page: every plot's redraws (plotly_afterplot) with their times, the long tasks, the
@@ -158,6 +164,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--moves", type=int, default=10)
     ap.add_argument("--filters", default="madgwick,gncf,ekf")
+    ap.add_argument("--gpu-compositing", action="store_true",
+                    help="composite on SwiftShader's GL too (--use-gl=angle --use-angle=swiftshader, as the UI tests)")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -176,7 +184,8 @@ def main() -> None:
                   f"{time.time() - t_start:.1f} s")
             gains = {f["name"]: f["gains"][0]["name"] for f in httpx.get(f"{base}/api/filters").json()}
             with sync_playwright() as pw:
-                browser = pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS)
+                browser = pw.chromium.launch(executable_path=CHROMIUM,
+                                             args=BASE_ARGS + (GPU_COMPOSITING_ARGS if args.gpu_compositing else []))
                 page = browser.new_page(viewport={"width": 1280, "height": 900})
                 errors: list[str] = []
                 page.on("pageerror", lambda e: errors.append(str(e)))
@@ -187,6 +196,12 @@ def main() -> None:
                 load_s = time.time() - t0
                 page.frame_locator("[data-testid=viewer]").get_by_text("Connected").wait_for(timeout=60000)
                 page.evaluate(INSTRUMENT)
+                renderer = page.frame_locator("[data-testid=viewer]").locator("canvas").first.evaluate(
+                    "(c) => { const g = c.getContext('webgl2') || c.getContext('webgl');"
+                    " const i = g && g.getExtension('WEBGL_debug_renderer_info');"
+                    " return g ? String(g.getParameter(i ? i.UNMASKED_RENDERER_WEBGL : g.RENDERER)) : 'no WebGL'; }")
+                print(f"Chromium {browser.version}, compositing {'GPU (SwiftShader GL)' if args.gpu_compositing else 'software'}"
+                      f", 3D view's WebGL: {renderer}")
                 time.sleep(1.0)
                 idle_fps = fps(page)
                 page.get_by_role("button", name="Play").click()

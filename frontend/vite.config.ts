@@ -9,7 +9,7 @@ export default defineConfig({
   build: {
     outDir: "dist",
     chunkSizeWarningLimit: 6000,
-    // plotly (≈ 4.7 MB) in a chunk of its own: its hashed name stays the same across app changes,
+    // plotly (its cartesian bundle, ≈ 1.5 MB) in a chunk of its own: its hashed name stays the same across app changes,
     // so a browser keeps it cached while the app's code (≈ 0.2 MB) is fetched anew
     rollupOptions: { output: { manualChunks: (id: string) => (id.includes("node_modules/plotly.js") ? "plotly" : undefined) } },
   },

@@ -35,7 +35,12 @@ def test_plotly_is_split_from_the_app_and_both_come_compressed(client):
     assert page.status_code == 200 and page.headers["cache-control"] == "no-cache"
     scripts = re.findall(r'(?:src|href)="(/assets/[^"]+\.js)"', page.text)
     names = [s.rsplit("/", 1)[1] for s in scripts]
-    assert any(n.startswith("plotly-") for n in names) and any(n.startswith("index-") for n in names), names
+    app = [n for n in names if n.startswith("index-")]
+    assert len(app) == 1 and not any(n.startswith("plotly-") for n in names), names  # plotly is not in the page
+    # the app loads plotly itself, beside its own start (a dynamic import of a chunk of its own)
+    lazy = re.findall(r'import\(`\./(plotly-[^`]+\.js)`\)', client.get(f"/assets/{app[0]}").text)
+    assert len(lazy) == 1, lazy
+    scripts.append(f"/assets/{lazy[0]}")
     for s in scripts:
         plain = client.get(s, headers={"Accept-Encoding": "identity"})
         assert plain.status_code == 200 and "content-encoding" not in plain.headers

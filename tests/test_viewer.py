@@ -90,6 +90,15 @@ def test_scene_poses_equal_the_models_forward_kinematics():
         o = np.zeros(20)
         o[m.joint_index("M_MCP_flex")] = 0.5  # unseen DoFs pose as zero
         np.testing.assert_allclose(scene.sent_poses()["optical"][0], m.forward_kinematics(o)[0], atol=1e-12)
+        # a retune re-poses that hand at the same instant; the reference keeps its pose
+        b = a.copy()
+        b[:, m.joint_index("M_MCP_flex")] *= 0.5
+        before = scene.sent_poses()["optical"]
+        scene.set_track("madgwick", t, b)
+        halved = want.copy()
+        halved[m.joint_index("M_MCP_flex")] *= 0.5
+        np.testing.assert_allclose(scene.sent_poses()["madgwick"][0], m.forward_kinematics(halved)[0], atol=1e-12)
+        np.testing.assert_array_equal(scene.sent_poses()["optical"][0], before[0])
         with pytest.raises(ValueError, match="layout"):
             scene.set_layout("stacked")
     finally:

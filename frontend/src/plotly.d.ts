@@ -1,4 +1,6 @@
-declare module "plotly.js-dist-min" {
+declare module "plotly.js-cartesian-dist-min" {
+  // plotly.js' cartesian bundle (scatter, bar, heatmap, box, …: every trace type the dashboard and
+  // the service's figures use) — a third of the full bundle's size and start-up cost
   // the subset of plotly.js the dashboard calls
   const Plotly: {
     react(el: HTMLElement, data: object[], layout: object, config?: object): Promise<unknown>;

@@ -91,7 +91,7 @@ class HandScene:
             if name not in self._tracks:
                 raise ValueError(f"no hand {name!r} in the scene")
             self._tracks[name] = (np.asarray(t_s, dtype=np.float64), np.asarray(angles_rad, dtype=np.float64))
-            self._pose()
+            self._pose([name])  # only this hand: the others' bones would be sent again unchanged
 
     def set_layout(self, layout: str) -> None:
         if layout not in ("side_by_side", "overlay"):
@@ -158,19 +158,21 @@ class HandScene:
         self._place()
 
     # ---- posing -----------------------------------------------------------------------------
-    def angles_at(self, t_s: float) -> dict[str, np.ndarray]:
-        """Each hand's joint angles (rad, (20,)) at glove time ``t_s`` (linear interpolation,
-        clamped to the recording)."""
+    def angles_at(self, t_s: float, only: list[str] | None = None) -> dict[str, np.ndarray]:
+        """Each hand's (or those of ``only``) joint angles (rad, (20,)) at glove time ``t_s``
+        (linear interpolation, clamped to the recording)."""
         out = {}
         for name, (t, a) in self._tracks.items():
+            if only is not None and name not in only:
+                continue
             x = np.array([np.interp(t_s, t, a[:, j]) for j in range(a.shape[1])])
             out[name] = np.where(np.isfinite(x), x, 0.0)
         return out
 
-    def bone_poses(self, t_s: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """``{hand: (wxyz (16, 4), position (16, 3))}`` in the hand frame at ``t_s``: forward
-        kinematics of all hands in one vectorised call."""
-        ang = self.angles_at(t_s)
+    def bone_poses(self, t_s: float, only: list[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``{hand: (wxyz (16, 4), position (16, 3))}`` in the hand frame at ``t_s`` (every hand,
+        or those of ``only``): forward kinematics of them all in one vectorised call."""
+        ang = self.angles_at(t_s, only)
         names = list(ang)
         if not names:
             return {}
@@ -182,8 +184,8 @@ class HandScene:
             self.t_s = float(t_s)
             self._pose()
 
-    def _pose(self) -> None:
-        poses = self.bone_poses(self.t_s)
+    def _pose(self, only: list[str] | None = None) -> None:
+        poses = self.bone_poses(self.t_s, only)
         with self.server.atomic():
             for name, (q, p) in poses.items():
                 mesh = self._handles[name][0]  # the shown hands (bone_poses covers _tracks)

@@ -192,5 +192,8 @@ function saveBlob(blob: Blob, filename: string): void {
 /** The viewer page's address (the token passed once; the service then sets a cookie). */
 export function viewerUrl(path: string): string {
   const t = accessToken();
-  return t ? `${path}?token=${encodeURIComponent(t)}` : path;
+  // viser at a fixed pixel ratio (≤ 1.5): its adaptive one re-sizes the canvas whenever the frame
+  // rate dips (software WebGL while playing), each resize costing more than the frames it saves
+  const dpr = `fixedDpr=${Math.min(window.devicePixelRatio || 1, 1.5)}`;
+  return t ? `${path}?${dpr}&token=${encodeURIComponent(t)}` : `${path}?${dpr}`;
 }

@@ -1,47 +1,84 @@
-import Plotly from "plotly.js-dist-min";
-import { memo, useEffect, useRef } from "react";
+import type PlotlyModule from "plotly.js-cartesian-dist-min";
+import { memo, useCallback, useEffect, useRef } from "react";
 import type { Figure } from "../lib/figures";
+
+// plotly loaded beside the app, not before it: the page renders and asks the service for its data
+// while plotly's chunk downloads and evaluates (≈ 1.5 MB of script: seconds on a loaded 2-core
+// machine, during which a static import kept the whole app from starting).
+type Plotly = typeof PlotlyModule;
+let loading: Promise<Plotly> | null = null;
+let loaded: Plotly | null = null;
+export function loadPlotly(): Promise<Plotly> {
+  loading ??= import("plotly.js-cartesian-dist-min").then((m) => (loaded = m.default));
+  return loading;
+}
+void loadPlotly();
 
 const CONFIG = { responsive: true, displaylogo: false };
 
-function cursorShape(x: number) {
-  return { type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1, line: { color: "#444", width: 1, dash: "dot" } };
-}
+/** Plotly's own drawn state of a plot (read, never written): the x axis' linear→pixel map and
+ *  the plot area's box, to place the cursor without a relayout. */
+type Drawn = HTMLDivElement & {
+  _fullLayout?: { xaxis?: { l2p: (v: number) => number; _offset: number; _length: number }; _size?: { t: number; h: number } };
+  on?: (event: string, fn: () => void) => void;
+};
 
 /** A plotly figure, redrawn (Plotly.react) only when `fig` or `height` is a new value — keep them
- *  memoised.  `cursor` (x, seconds) is the shared timeline's vertical line: moving it relayouts that
- *  one shape, never the data. */
+ *  memoised.  `cursor` (x, seconds) is the shared timeline's vertical line: an element over the
+ *  plot moved by a CSS transform (no plotly work: playback moves it every frame), placed from the
+ *  x axis plotly drew and placed again after every redraw (zoom, pan, resize, new data). */
 export const Plot = memo(function Plot({ fig, testId, cursor, height = 320, deferred = false }: {
   fig: Figure; testId: string; cursor?: number | null; height?: number;
   /** draw after the browser has painted what else changed (a figure beside the one the user moves) */
   deferred?: boolean;
 }) {
-  const ref = useRef<HTMLDivElement>(null);
-  const drawn = useRef(false);
+  const ref = useRef<Drawn>(null);
+  const line = useRef<HTMLDivElement>(null);
   const at = useRef<number | null | undefined>(cursor);
-  const withCursor = cursor !== undefined;
-  useEffect(() => {
-    at.current = cursor;
-    if (!drawn.current || cursor === undefined || cursor === null) return;
-    const k = ((fig.layout as { shapes?: object[] }).shapes ?? []).length; // the cursor is the last shape
-    void Plotly.relayout(ref.current!, { [`shapes[${k}].x0`]: cursor, [`shapes[${k}].x1`]: cursor });
-    // only the cursor (declared first: a new figure drawn in the same commit takes it from `at`)
-    // eslint-disable-next-line react-hooks/exhaustive-deps
-  }, [cursor]);
-  useEffect(() => {
-    const el = ref.current!;
-    const own = ((fig.layout as { shapes?: object[] }).shapes ?? []) as object[];
-    const shapes = withCursor ? [...own, cursorShape(at.current ?? 0)] : own;
-    const draw = () => void Plotly.react(el, fig.data, { ...fig.layout, height, autosize: true, shapes }, CONFIG).then(() => {
-      drawn.current = true;
-    });
-    if (!deferred || !drawn.current) return draw();
-    const id = setTimeout(draw, 60); // after the next frame: the tuned trace is on screen first
-    return () => clearTimeout(id);
-  }, [fig, height, withCursor, deferred]);
-  useEffect(() => {
-    const el = ref.current!;
-    return () => Plotly.purge(el);
+  at.current = cursor;
+  const place = useCallback(() => {
+    const el = ref.current, c = line.current;
+    if (!el || !c) return;
+    const ax = el._fullLayout?.xaxis, box = el._fullLayout?._size, x = at.current;
+    const px = ax && box && x !== undefined && x !== null ? ax._offset + ax.l2p(x) : NaN;
+    if (!ax || !box || !(px >= ax._offset && px <= ax._offset + ax._length)) {
+      c.style.display = "none";
+      return;
+    }
+    c.style.display = "block";
+    c.style.top = `${box.t}px`;
+    c.style.height = `${box.h}px`;
+    c.style.transform = `translateX(${px}px)`;
   }, []);
-  return <div ref={ref} className="plot" data-testid={testId} />;
+  useEffect(place, [cursor, place]);
+  const drawn = useRef(false);
+  useEffect(() => {
+    const el = ref.current!;
+    let live = true;
+    const draw = () => void loadPlotly().then((P) => live && P.react(el, fig.data, { ...fig.layout, height, autosize: true }, CONFIG)).then((ok) => {
+      if (!ok) return; // unmounted or redrawn meanwhile
+      if (!drawn.current) el.on?.("plotly_afterplot", place);
+      drawn.current = true;
+      place();
+    });
+    if (!deferred || !drawn.current) {
+      draw();
+      return () => { live = false; };
+    }
+    const id = setTimeout(draw, 60); // after the next frame: the tuned trace is on screen first
+    return () => {
+      live = false;
+      clearTimeout(id);
+    };
+  }, [fig, height, deferred, place]);
+  useEffect(() => {
+    const el = ref.current!;
+    return () => loaded?.purge(el);
+  }, []);
+  return (
+    <div className="plot-box">
+      <div ref={ref} className="plot" data-testid={testId} />
+      {cursor !== undefined && <div ref={line} className="plot-cursor" data-testid={`${testId}-cursor`} />}
+    </div>
+  );
 });

@@ -315,7 +315,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     }
   };
 
-  const cursor = Math.round(t * 10) / 10; // the plots' cursor moves in 0.1 s steps (cheap redraws)
+  const cursor = Math.round(t * 50) / 50; // the plots' cursor (a CSS transform, no plotly work) in 20 ms steps
   if (error && !session) return <main><p className="error" role="alert">{error}</p></main>;
   if (!session) return <main><p>Loading…</p></main>;
   return (

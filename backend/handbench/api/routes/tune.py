@@ -7,6 +7,7 @@ import threading
 
 import anyio
 from fastapi import APIRouter, Request, Response
+from starlette.background import BackgroundTask
 
 from handbench.api.encoding import encode_traces
 from handbench.api.errors import ApiError, error_responses
@@ -49,10 +50,13 @@ def _tune(app, session_id: str, body: TuneRequest, cancelled) -> Response:
         out = ev.retune(body.filter, body.params, body.recording, cancelled=cancelled)
     except ValueError as e:  # the recording's data cannot give what was asked (the gains were valid)
         raise ApiError(409, "not_processable", str(e), "recording") from None
-    app.state.viewers.retune(session_id, body.filter, body.params, body.recording)  # the tuned hand re-poses
     result = TuneResult(params=out["params"], metrics=out["metrics"], traces=encode_traces(out["traces"]))
-    # encoded here, in the worker thread, once: not validated again and re-encoded on the event loop
-    return Response(result.model_dump_json(), media_type="application/json")
+    # encoded here, in the worker thread, once: not validated again and re-encoded on the event loop;
+    # the tuned hand in the 3D view re-poses once the answer is sent (the plot is what the user
+    # waits for: the viewer's track and its bone messages are not on that path)
+    return Response(result.model_dump_json(), media_type="application/json",
+                    background=BackgroundTask(app.state.viewers.retune, session_id, body.filter, body.params,
+                                              body.recording))
 
 
 async def _watch(request: Request, gone: threading.Event) -> None:
