@@ -208,6 +208,17 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     while httpx.get(f"{service}/api/sessions/{sid}/viewer").json()["t_s"] != 5.0:
         assert time.time() - t0 < 5, "the viewer did not follow the timeline"
         time.sleep(0.1)
+    # …and every plot's cursor: drawn at t = 5 s on the x axis plotly drew (its pixel from the
+    # axis' own range), within a pixel
+    page.wait_for_timeout(200)
+    at = page.evaluate("""() => [...document.querySelectorAll('.plot-box')].filter((b) => b.querySelector('.plot-cursor'))
+      .map((b) => { const el = b.querySelector('.plot'), ax = el._fullLayout.xaxis, c = b.querySelector('.plot-cursor');
+        const [r0, r1] = ax.range;
+        return [c.getBoundingClientRect().left - el.getBoundingClientRect().left,
+                ax._offset + (5 - r0) / (r1 - r0) * ax._length + 1, getComputedStyle(c).display]; })""")
+    assert len(at) >= 3, at
+    for got, want, shown in at:
+        assert shown == "block" and abs(got - want) <= 1.0, at
 
     # export the session's HTML report: at the gains on screen (β 0.071, not the run's), said beside
     # the button; the session is re-run at them first, with its progress shown
