@@ -83,14 +83,13 @@ def test_export_route_refuses_bad_input_with_a_message(api):
         body = r.json()
         assert body["field"] == field and body["message"], body
     # one export per session at a time
-    from handbench.api.routes.exports import _busy
+    from handbench.api.routes.exports import _one_at_a_time
 
-    _busy(app).add(sid)
-    try:
+    with _one_at_a_time(app, sid, f"session {sid}", "session_id"):  # as a build in progress holds it
         r = _post(c, sid, format="csv", recordings=["static_grasps"], filters=["madgwick"])
-        assert r.status_code == 409 and r.json()["code"] == "busy"
-    finally:
-        _busy(app).discard(sid)
+        assert r.status_code == 409 and r.json()["code"] == "busy", r.text
+    r = _post(c, sid, format="csv", recordings=["static_grasps"], filters=["madgwick"])
+    assert r.status_code == 200, r.text  # and let go of once it is done
 
 
 def test_a_study_exports_every_session_in_one_zip(api, tmp_path):

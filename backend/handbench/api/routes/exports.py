@@ -7,6 +7,8 @@ import errno
 import shutil
 import threading
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from fastapi import APIRouter, Request
@@ -22,11 +24,38 @@ router = APIRouter(tags=["exports"])
 _guard = threading.Lock()
 
 
-def _busy(app) -> set[str]:
-    """The app's sessions with an export being built: a second one is refused (409), not queued."""
-    if not hasattr(app.state, "exports_busy"):
-        app.state.exports_busy = set()
-    return app.state.exports_busy
+@contextmanager
+def _one_at_a_time(app, key: str, what: str, field: str) -> Iterator[None]:
+    """While an export of ``key`` is being built, a second one is refused (409), not queued."""
+    with _guard:
+        if not hasattr(app.state, "exports_busy"):
+            app.state.exports_busy = set()
+        busy = app.state.exports_busy
+        if key in busy:
+            raise ApiError(409, "busy", f"an export of {what} is being built: wait for it", field)
+        busy.add(key)
+    try:
+        yield
+    finally:
+        with _guard:
+            busy.discard(key)
+
+
+@contextmanager
+def _scratch(store) -> Iterator[Path]:
+    """A temporary folder of the store for an export being built: removed if the build fails (the
+    response removes it once sent otherwise); a full disk is a 507, not a 500."""
+    tmp = store.tmpdir()
+    try:
+        yield tmp
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if e.errno in (errno.ENOSPC, errno.EFBIG):
+            raise ApiError(507, "disk_full", "the server's disk is full: the export could not be written", "format") from None
+        raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 @router.post("/api/sessions/{session_id}/export",
@@ -43,16 +72,8 @@ async def export_session_files(request: Request, session_id: str, body: ExportRe
         has_recording(session, session_id, rid)
     processable(session, session_id, full=False)
     check_overrides(body.filters, body.overrides)
-    with _guard:
-        busy = _busy(request.app)
-        if session_id in busy:
-            raise ApiError(409, "busy", f"an export of session {session_id} is being built: wait for it", "session_id")
-        busy.add(session_id)
-    try:
+    with _one_at_a_time(request.app, session_id, f"session {session_id}", "session_id"):
         tmp, path = await run_in_threadpool(_build, request.app, session_id, session["subject"], body)
-    finally:
-        with _guard:
-            busy.discard(session_id)
     return FileResponse(path, media_type="application/zip", headers=attachment(path.name),
                         background=BackgroundTask(shutil.rmtree, tmp, ignore_errors=True))
 
@@ -70,8 +91,7 @@ def _build(app, session_id: str, subject: str, body: ExportRequest):
     from handbench.export.files import safe_name
 
     ev = evaluator_or_409(app, session_id, body.method)
-    tmp = app.state.store.tmpdir()
-    try:
+    with _scratch(app.state.store) as tmp:
         folder = tmp / f"{safe_name(subject)}-{body.format}"
         try:
             files = export_session(None, folder, body.format, recordings=body.recordings, filters=body.filters,
@@ -79,14 +99,6 @@ def _build(app, session_id: str, subject: str, body: ExportRequest):
         except ValueError as e:  # what the data cannot give (a recording that cannot be synchronised, …)
             raise ApiError(409, "not_processable", str(e), "session_id") from None
         return tmp, _zipped(folder, files, tmp / f"handbench-{safe_name(subject)}-{body.format}.zip")
-    except OSError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if e.errno in (errno.ENOSPC, errno.EFBIG):
-            raise ApiError(507, "disk_full", "the server's disk is full: the export could not be written", "format") from None
-        raise
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 @router.post("/api/studies/{study_id}/export",
@@ -104,17 +116,8 @@ async def export_study_files(request: Request, study_id: str, body: StudyExportR
     if unknown:
         raise ApiError(422, "invalid_request", f"the study did not evaluate {', '.join(unknown)}: choose among "
                        f"{', '.join(params['filters'])}", "filters")
-    key = f"study:{study_id}"
-    with _guard:
-        busy = _busy(request.app)
-        if key in busy:
-            raise ApiError(409, "busy", f"an export of study {study_id} is being built: wait for it", "study_id")
-        busy.add(key)
-    try:
+    with _one_at_a_time(request.app, f"study:{study_id}", f"study {study_id}", "study_id"):
         tmp, path = await run_in_threadpool(_build_study, request.app, study, filters, body.format)
-    finally:
-        with _guard:
-            busy.discard(key)
     return FileResponse(path, media_type="application/zip", headers=attachment(path.name),
                         background=BackgroundTask(shutil.rmtree, tmp, ignore_errors=True))
 
@@ -130,8 +133,7 @@ def _build_study(app, study: dict, filters: list[str], fmt: str):
     stored = [sid for sid in params["session_ids"] if store.session(sid) is not None]
     if not stored:
         raise ApiError(409, "not_processable", f"none of study {study['id']}'s sessions is stored any more", "study_id")
-    tmp = store.tmpdir()
-    try:
+    with _scratch(store) as tmp:
         folder = tmp / f"{safe_name(study['name'])}-{fmt}"
         done = export_study([store.session_dir(sid) for sid in stored], folder, fmt, filters=filters,
                             overrides=params.get("overrides") or {}, method=params.get("method", "anatomical"))
@@ -146,11 +148,3 @@ def _build_study(app, study: dict, filters: list[str], fmt: str):
             (folder / "excluded.json").write_text(json.dumps(excluded, indent=1), encoding="utf-8")
         return tmp, _zipped(folder, sorted(f for f in folder.rglob("*") if f.is_file()),
                             tmp / f"handbench-{safe_name(study['name'])}-{fmt}.zip")
-    except OSError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if e.errno in (errno.ENOSPC, errno.EFBIG):
-            raise ApiError(507, "disk_full", "the server's disk is full: the export could not be written", "format") from None
-        raise
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
