@@ -1,6 +1,7 @@
 import type PlotlyModule from "plotly.js-cartesian-dist-min";
 import { memo, useCallback, useEffect, useRef } from "react";
 import type { Figure } from "../lib/figures";
+import { redrawFor, snapshot } from "../lib/plotdiff";
 
 // plotly loaded beside the app, not before it: the page renders and asks the service for its data
 // while plotly's chunk downloads and evaluates (≈ 1.5 MB of script: seconds on a loaded 2-core
@@ -52,10 +53,20 @@ export const Plot = memo(function Plot({ fig, testId, cursor, height = 320, defe
   }, []);
   useEffect(place, [cursor, place]);
   const drawn = useRef(false);
+  const shown = useRef<{ data: object[]; layout: object } | null>(null); // the figure on screen
   useEffect(() => {
     const el = ref.current!;
     let live = true;
-    const draw = () => void loadPlotly().then((P) => live && P.react(el, fig.data, { ...fig.layout, height, autosize: true }, CONFIG)).then((ok) => {
+    const redraw = (P: Plotly) => {
+      const layout = { ...fig.layout, height, autosize: true };
+      const how = redrawFor(shown.current, { data: fig.data, layout });
+      shown.current = snapshot({ data: fig.data, layout }); // as given: plotly edits what it is given
+      if (how.kind === "none") return Promise.resolve(el);
+      // a tune's new series alone: restyle their y (the layout is as drawn)
+      if (how.kind === "restyle") return P.restyle(el, { y: how.y }, how.traces);
+      return P.react(el, fig.data, layout, CONFIG);
+    };
+    const draw = () => void loadPlotly().then((P) => live && redraw(P)).then((ok) => {
       if (!ok) return; // unmounted or redrawn meanwhile
       if (!drawn.current) el.on?.("plotly_afterplot", place);
       drawn.current = true;
