@@ -1,6 +1,6 @@
 import { useEffect, useState } from "react";
 import { api } from "./api/client";
-import { learnFilters } from "./lib/algorithms";
+import { serviceFilters } from "./lib/algorithms";
 import { Dashboard } from "./pages/Dashboard";
 import { ImportPage } from "./pages/Import";
 import { SessionsPage } from "./pages/Sessions";
@@ -20,11 +20,8 @@ function useHash(): string {
 function useFilters(): number {
   const [known, setKnown] = useState(0);
   useEffect(() => {
-    void api.GET("/api/filters").then(({ data }) => {
-      if (data) {
-        learnFilters(data);
-        setKnown(data.length); // re-render with them
-      }
+    void serviceFilters(() => api.GET("/api/filters")).then((data) => {
+      if (data) setKnown(data.length); // re-render with them
     });
   }, []);
   return known;

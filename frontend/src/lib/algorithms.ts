@@ -12,6 +12,21 @@ export const LABELS: Record<string, string> = { ...shared.labels };
 /** Comparators beyond the paper (labelled so everywhere). */
 export const BEYOND_PAPER = new Set<string>(shared.beyond_paper);
 
+let asked: Promise<FilterInfo[] | undefined> | null = null;
+/** The service's filters, asked for once per page (the app's start and a dashboard share the
+ *  answer) and learnt: a failed answer is asked again next time. */
+export function serviceFilters(get: () => Promise<{ data?: FilterInfo[] }>): Promise<FilterInfo[] | undefined> {
+  asked ??= get().then(({ data }) => {
+    if (data) learnFilters(data);
+    else asked = null;
+    return data;
+  }, (e: unknown) => {
+    asked = null;
+    throw e;
+  });
+  return asked;
+}
+
 /** Take the service's list of filters as the truth: order, colours, labels. */
 export function learnFilters(filters: FilterInfo[]): void {
   for (const f of filters) {

@@ -7,7 +7,7 @@ import { GainPanel } from "../components/GainPanel";
 import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
 import { Timeline } from "../components/Timeline";
-import { ALGORITHMS, COLORS, LABELS, learnFilters, type Algorithm } from "../lib/algorithms";
+import { ALGORITHMS, COLORS, LABELS, serviceFilters, type Algorithm } from "../lib/algorithms";
 import {
   dofErrors, fmt, headlineMetric, merged, pointingRmse, poseErrors, repeatability, TABLE_II, type Figure, type Metrics,
 } from "../lib/figures";
@@ -102,18 +102,19 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
 
   useEffect(() => {
     (async () => {
-      const s = await api.GET("/api/sessions/{session_id}", { params: { path: { session_id: sessionId } } });
+      // the session, the filters and the runs asked for at once (not one after the other)
+      const running = loadRun();
+      const [s, f] = await Promise.all([
+        api.GET("/api/sessions/{session_id}", { params: { path: { session_id: sessionId } } }),
+        serviceFilters(() => api.GET("/api/filters")),
+      ]);
       if (s.error) return setError(errorText(s.error));
       setSession(s.data);
       const asked = s.data.recordings.find((r) => r.id === initial.recording);
       const rec = asked ?? s.data.recordings.find((r) => r.kind === "circular_pointing") ?? s.data.recordings.find((r) => r.has_vicon);
       setRecording(rec?.id ?? s.data.recordings[0].id);
-      const f = await api.GET("/api/filters");
-      if (f.data) {
-        learnFilters(f.data);
-        setFilters(f.data);
-      }
-      await loadRun();
+      if (f) setFilters(f);
+      await running;
     })();
   }, [sessionId, loadRun, initial]);
 
