@@ -119,8 +119,11 @@ def test_twenty_kills_at_random_points_lose_nothing(tmp_path, subjects):
             if sock is not None:
                 sock.close()
             kills.append((action, len(workers)))
-            t0 = time.time()  # the killed service's worker processes die with it
-            while any(alive(p) for p in workers) and time.time() - t0 < 10:
+            # the killed service's worker processes die with it: a running one notices within half a
+            # second; one still starting (a spawned interpreter importing numba and the numerical
+            # core: seconds, tens of them on a loaded machine) checks first thing once it has
+            t0 = time.time()
+            while any(alive(p) for p in workers) and time.time() - t0 < 90:
                 time.sleep(0.1)
             assert not any(alive(p) for p in workers), (action, [p for p in workers if alive(p)])
             srv.start()
