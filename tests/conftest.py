@@ -12,6 +12,20 @@ BROAD_DIR = ROOT / "sample_data" / "broad"
 BROAD_FILES = sorted(BROAD_DIR.glob("*.hdf5"))
 
 
+# The test files that take longest (measured: `pytest --durations`, a parallel run at load 5-7),
+# run first.  scripts/test gives each worker whole files (pytest-xdist --dist loadfile) in the
+# order collected: long files first keeps one of them from starting last while the other worker
+# idles (largest-first scheduling).
+LONGEST_FIRST = ["test_api_studies.py", "test_dashboard_e2e.py", "test_optimise.py", "test_faults.py",
+                 "test_filters_closed_form.py", "test_filter_lanes.py", "test_wheel.py", "test_opensense.py",
+                 "test_report.py", "test_import.py"]
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda it: rank.get(it.path.name, len(rank)))  # stable: the rest as collected
+
+
 @pytest.fixture(scope="session")
 def broad_trials():
     from handbench.io.broad import read_broad
