@@ -16,7 +16,10 @@ The lanes come in two groups: first the sensors with a magnetometer (any finite 
 those without (the glove: 8 and 10 of 18).  A filter loops over each group with its own step, so
 a sensor without a magnetometer never pays for the magnetic half of a correction; the first
 group still selects per sample, for gaps.  Each group is padded to a multiple of W with copies of
-its first sensor (their results are dropped).
+its first sensor (their results are dropped) — except a recording of one sensor (BROAD, any
+one-IMU recording), which runs on one lane: there is nothing to put beside it, and three copies of
+it would be three times the work for nothing (a lane's arithmetic does not depend on its
+neighbours, so the bits are the same: tests/test_filter_lanes.py).
 """
 
 from __future__ import annotations
@@ -69,8 +72,10 @@ class Lanes:
 
 def lane_sources(p: Prepared) -> tuple[np.ndarray, np.ndarray, int]:
     """``(src, pos, n_mag)`` for prepared inputs: the sensors with a magnetometer, then those
-    without, each group padded to a multiple of W with its first sensor."""
+    without, each group padded to a multiple of W with its first sensor; one sensor: one lane."""
     has_mag = _has_mag(p.mag)
+    if has_mag.shape[0] == 1:
+        return np.zeros(1, np.int64), np.zeros(1, np.int64), int(has_mag[0])
     groups = [np.flatnonzero(has_mag), np.flatnonzero(~has_mag)]
     padded = [np.concatenate([g, np.full(-g.size % W, g[0] if g.size else 0, dtype=np.int64)]) for g in groups]
     src = np.concatenate(padded).astype(np.int64)
