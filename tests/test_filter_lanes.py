@@ -289,3 +289,24 @@ def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, 
     with pytest.raises(ValueError, match="params must be"):
         spec(name).streamed_kernel()(p, make_params("gncf" if name == "madgwick" else "madgwick"),
                                      JointPairs.of(sensors, names, rest, method=method))
+
+
+@pytest.mark.parametrize("run", [madgwick, gncf, ekf], ids=["madgwick", "gncf", "ekf"])
+def test_one_sensor_runs_on_one_lane_with_the_bits_of_the_padded_lanes(run):
+    """A recording of one sensor (BROAD) runs on one lane instead of four: each sensor of
+    :func:`_inputs` alone — with a magnetometer, without, an accelerometer gap, a magnetometer gap,
+    a zero accelerometer sample — gives the bits it gives among the others, padded to vectors;
+    the scalar steps above check the padded lanes."""
+    from handbench.filters._lanes import lane_sources
+
+    gyr, acc, mag, q0 = _inputs(11)
+    whole = run(gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, q0=q0)
+    for i in range(gyr.shape[0]):
+        alone_inputs = prepare_inputs(gyr[i], acc[i], mag[i], rate_hz=200.0, acc_rate_hz=100.0, q0=q0[i])
+        src, pos, n_mag = lane_sources(alone_inputs)
+        assert (src.tolist(), pos.tolist(), n_mag) == ([0], [0], int(i not in (1, 4, 5)))
+        alone = run(gyr[i], acc[i], mag[i], rate_hz=200.0, acc_rate_hz=100.0, q0=q0[i])
+        assert alone.quat_wxyz.shape == (gyr.shape[1], 4)
+        np.testing.assert_array_equal(alone.quat_wxyz, whole.quat_wxyz[i])
+        np.testing.assert_array_equal(alone.gyr_bias_rad_s, whole.gyr_bias_rad_s[i])
+        np.testing.assert_array_equal(alone.residual, whole.residual[i])

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from handbench import __version__
 from handbench.filters import FILTERS, PAPER_FILTERS
 from handbench.kinematics.joints import METHODS
-from handbench.simulate.realism import EFFECTS as REALISM_EFFECTS
+from handbench.simulate.effects import EFFECTS as REALISM_EFFECTS
 
 
 def _parse_value(name: str, text: str, kind: str):

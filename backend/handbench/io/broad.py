@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["BroadTrial", "read_broad"]
+__all__ = ["BroadTrial", "check_broad_path", "read_broad"]
 
 _FIELDS = ("imu_gyr", "imu_acc", "imu_mag", "opt_quat", "movement", "sampling_rate")
 
@@ -29,18 +29,21 @@ class BroadTrial:
     rate_hz: float
 
 
-def read_broad(path: str | Path) -> BroadTrial:
-    """Read one BROAD trial; raises ``ValueError`` naming the file and the problem."""
+def check_broad_path(path: str | Path) -> Path:
+    """``path`` if it is a file a BROAD trial can be in (by its name: .hdf5, .h5 or .mat), without
+    reading it; ``ValueError`` naming the file otherwise."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
-    suffix = path.suffix.lower()
-    if suffix in (".hdf5", ".h5"):
-        raw = _read_hdf5(path)
-    elif suffix == ".mat":
-        raw = _read_mat(path)
-    else:
+    if path.suffix.lower() not in (".hdf5", ".h5", ".mat"):
         raise ValueError(f"{path}: not a BROAD trial (expected .hdf5, .h5 or .mat)")
+    return path
+
+
+def read_broad(path: str | Path) -> BroadTrial:
+    """Read one BROAD trial; raises ``ValueError`` naming the file and the problem."""
+    path = check_broad_path(path)
+    raw = _read_mat(path) if path.suffix.lower() == ".mat" else _read_hdf5(path)
     missing = [f for f in _FIELDS if f not in raw]
     if missing:
         raise ValueError(f"{path}: missing BROAD field(s) {', '.join(missing)}")
