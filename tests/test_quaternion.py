@@ -105,3 +105,47 @@ def test_earth_frames_static_pose():
     assert quat_angle_between(back, q) < 1e-12
     q_e = convert_earth_frame(q, EarthFrame.NWU, EarthFrame.ENU)
     assert quat_angle_between(quat_mul(quat_from_axis_angle([0, 0, 1], -np.pi / 2), q_e), q) < 1e-12
+
+
+@pytest.mark.parametrize("shapes", [
+    ((300, 4), (300, 4)),  # rows
+    ((4,), (300, 4)), ((300, 4), (4,)),  # one quaternion with many
+    ((1, 300, 4), (7, 300, 4)), ((7, 1, 4), (7, 300, 4)),  # broadcast along either axis
+    ((300, 7, 4), (7, 4)),  # the hand model's segments
+    ("swapped", (7, 300, 4)),  # a view with other strides
+    ((2, 3, 60, 4), (2, 3, 60, 4)),  # three leading axes
+], ids=["rows", "one-left", "one-right", "axis-0", "axis-1", "segments", "strided", "3d"])
+def test_compiled_product_and_rotation_are_numpys_bits(monkeypatch, shapes):
+    """Many rows run compiled (kinematics._quat_kernels): every broadcasting case gives, bit for
+    bit, what the numpy expressions give, and the same shape."""
+    import handbench.kinematics.quaternion as qm
+
+    rng = np.random.default_rng(5)
+    make = lambda s, w: rng.normal(size=s[:-1] + (w,))  # noqa: E731
+    if shapes[0] == "swapped":
+        p = np.swapaxes(rng.normal(size=(300, 7, 4)), 0, 1)
+        q = make(shapes[1], 4)
+    else:
+        p, q = make(shapes[0], 4), make(shapes[1], 4)
+    v = make(shapes[1], 3)
+    got_mul, got_rot, got_rot_l = quat_mul(p, q), quat_rotate(p, v), quat_rotate(q, make(shapes[0], 3) if
+                                                                                  shapes[0] != "swapped" else v)
+    monkeypatch.setattr(qm, "_COMPILED_ROWS", 10 ** 12)  # the numpy path
+    rng = np.random.default_rng(5)
+    if shapes[0] == "swapped":
+        p = np.swapaxes(rng.normal(size=(300, 7, 4)), 0, 1)
+        q = make(shapes[1], 4)
+    else:
+        p, q = make(shapes[0], 4), make(shapes[1], 4)
+    v = make(shapes[1], 3)
+    want_mul, want_rot = quat_mul(p, q), quat_rotate(p, v)
+    want_rot_l = quat_rotate(q, make(shapes[0], 3) if shapes[0] != "swapped" else v)
+    for got, want in ((got_mul, want_mul), (got_rot, want_rot), (got_rot_l, want_rot_l)):
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+    # and the numbers are right: the product against scipy's composition
+    np.testing.assert_allclose(
+        Rotation.from_quat(np.broadcast_to(got_mul, got_mul.shape).reshape(-1, 4), scalar_first=True).as_matrix(),
+        (Rotation.from_quat(np.broadcast_to(p, got_mul.shape).reshape(-1, 4), scalar_first=True)
+         * Rotation.from_quat(np.broadcast_to(q, got_mul.shape).reshape(-1, 4), scalar_first=True)).as_matrix(),
+        atol=1e-12)

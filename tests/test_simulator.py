@@ -160,3 +160,22 @@ def test_linear_acceleration_from_the_motion(sim):
     sel = (t > ev["eight_shape"]["start_s"] + 1) & (t < ev["eight_shape"]["end_s"] - 1)
     dev = np.abs(np.linalg.norm(r.ideal["acc"][:, sel], axis=-1) - 9.80665)
     assert dev.max() > 0.3  # the eight-shaped movement shakes the accelerometers
+
+
+def test_rotation_vectors_are_scipys_bits():
+    """The gyro's ideal rate comes from rotation vectors computed in one compiled pass
+    (simulate.glove._rotvec_rows): the bits of scipy's ``as_rotvec``, near the identity (its
+    series), near a half turn, for ``w < 0`` and for quaternions not quite of unit norm."""
+    from scipy.spatial.transform import Rotation
+
+    from handbench.simulate.glove import _rotvec_rows
+
+    rng = np.random.default_rng(2)
+    q = rng.normal(size=(20000, 4))
+    q[:5000] = [1.0, 0.0, 0.0, 0.0] + rng.normal(0.0, 1e-5, (5000, 4))
+    q[5000:10000] = [0.0, 1.0, 0.0, 0.0] + rng.normal(0.0, 1e-5, (5000, 4))
+    q[10000:15000, 0] = -np.abs(q[10000:15000, 0])
+    q[15000] = [0.0, 0.0, -1.0, 0.0]
+    out = np.empty((q.shape[0], 3))
+    _rotvec_rows(q, out)
+    np.testing.assert_array_equal(out, Rotation.from_quat(q, scalar_first=True).as_rotvec())

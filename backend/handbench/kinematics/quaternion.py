@@ -6,11 +6,22 @@ Conventions used throughout handbench:
   ``v_E = q ⊗ [0, v_S] ⊗ q*``, i.e. ``v_E = R(q) v_S``.
 * Arrays carry any leading shape; the last axis has length 4 (quaternions) or 3 (vectors).
 * ``q`` and ``-q`` are the same rotation; :func:`quat_angle_between` treats them so.
+
+:func:`quat_mul` and :func:`quat_rotate` on many rows run as one compiled pass
+(:mod:`handbench.kinematics._quat_kernels`) instead of numpy's dozen temporaries: the same
+operations in the same order, so the same bits (tests/test_quaternion.py).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from handbench.kinematics import _quat_kernels as _k
+
+#: rows from which quat_mul / quat_rotate run compiled (below it numpy's per-call cost is smaller)
+_COMPILED_ROWS = 256
 
 __all__ = [
     "quat_mul",
@@ -29,6 +40,11 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p ⊗ q`` of broadcastable ``(..., 4)`` arrays."""
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
+    shape = _rows_shape(p, q, 4, 4)
+    if shape is not None:
+        out, rows = _out_rows(shape, 4)
+        _k.mul(_rows(p, shape, 4), _rows(q, shape, 4), rows)
+        return out
     pw, px, py, pz = np.moveaxis(p, -1, 0)
     qw, qx, qy, qz = np.moveaxis(q, -1, 0)
     return np.stack(
@@ -40,6 +56,39 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+def _rows_shape(a: np.ndarray, b: np.ndarray, wa: int, wb: int) -> tuple[int, ...] | None:
+    """The broadcast leading shape of ``a`` (…, wa) and ``b`` (…, wb) when it is worth a compiled
+    pass (many rows, well-formed), else None (numpy does it, and raises what it raises)."""
+    if a.ndim == 0 or b.ndim == 0 or a.shape[-1] != wa or b.shape[-1] != wb:
+        return None
+    try:
+        shape = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
+    except ValueError:
+        return None
+    return shape if math.prod(shape) >= _COMPILED_ROWS else None
+
+
+def _rows(a: np.ndarray, shape: tuple[int, ...], width: int) -> np.ndarray:
+    """``a`` as a ``(I, J, width)`` view of the broadcast leading ``shape`` (one or two axes; an
+    axis ``a`` broadcasts along has length 1 and is repeated by the kernels) — any strides, no
+    copy; a longer ``shape``: broadcast and copied into ``(1, M, width)``."""
+    lead = a.shape[:-1]
+    if len(shape) <= 2 and len(lead) <= len(shape):
+        lead = (1,) * (len(shape) - len(lead)) + lead
+        if len(shape) == 1:
+            lead, shape = (1,) + lead, (1,) + shape
+        return a.reshape(lead + (width,))
+    return np.ascontiguousarray(np.broadcast_to(a, shape + (width,))).reshape(1, -1, width)
+
+
+def _out_rows(shape: tuple[int, ...], width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The result ``shape + (width,)`` and its ``(I, J, width)`` view for the kernels."""
+    out = np.empty(shape + (width,))
+    if len(shape) == 2:
+        return out, out
+    return out, out.reshape(1, -1, width)
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -78,6 +127,11 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors: ``q ⊗ [0, v] ⊗ q*`` for broadcastable ``(..., 4)`` and ``(..., 3)``."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
+    shape = _rows_shape(q, v, 4, 3)
+    if shape is not None:
+        out, rows = _out_rows(shape, 3)
+        _k.rotate(_rows(q, shape, 4), _rows(v, shape, 3), rows)
+        return out
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     # t = 2 u × v ;  v' = v + w t + u × t

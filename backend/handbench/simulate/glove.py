@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from numba import njit
 
 from handbench.kinematics.quaternion import quat_conj, quat_mul, quat_rotate
 
@@ -94,7 +94,9 @@ def ideal_readings(q_ws: np.ndarray, p_ws: np.ndarray, rate_hz: float, decimatio
     dt = 1.0 / rate_hz
     s, n, _ = q_ws.shape
     dq = quat_mul(quat_conj(q_ws[:, :-1]), q_ws[:, 1:])
-    rv = Rotation.from_quat(dq.reshape(-1, 4), scalar_first=True).as_rotvec().reshape(s, n - 1, 3)
+    rv = np.empty((s * (n - 1), 3))
+    _rotvec_rows(dq.reshape(-1, 4), rv)
+    rv = rv.reshape(s, n - 1, 3)
     gyr = np.concatenate([rv[:, :1], rv], axis=1) / dt
     acc_lin = np.gradient(np.gradient(p_ws, dt, axis=1), dt, axis=1)
     qa = q_ws[:, ::decimation]
@@ -102,6 +104,29 @@ def ideal_readings(q_ws: np.ndarray, p_ws: np.ndarray, rate_hz: float, decimatio
     acc = quat_rotate(quat_conj(qa), f)
     mag = quat_rotate(quat_conj(qa), field_uT[:, ::decimation])
     return {"gyr": gyr, "acc": acc, "mag": mag}
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rotvec_rows(q, out):  # pragma: no cover - compiled
+    """Rotation vectors of quaternions ``(M, 4)`` (wxyz) — scipy's ``Rotation.from_quat(q,
+    scalar_first=True).as_rotvec()`` operation for operation (normalised, the canonical sign,
+    ``θ = 2 atan2(‖u‖, w)``, ``θ / sin(θ/2)`` or its series below 10⁻³ rad), so its bits, in one
+    pass (tests/test_simulator.py checks them against scipy)."""
+    for i in range(q.shape[0]):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / n, y / n, z / n, w / n
+        if w < 0.0 or (w == 0.0 and (x < 0.0 or (x == 0.0 and (y < 0.0 or (y == 0.0 and z < 0.0))))):
+            x, y, z, w = -x, -y, -z, -w
+        angle = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+        if angle <= 1e-3:
+            a2 = angle * angle
+            scale = 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0
+        else:
+            scale = angle / math.sin(angle / 2.0)
+        out[i, 0] = scale * x
+        out[i, 1] = scale * y
+        out[i, 2] = scale * z
 
 
 def measure(ideal: dict[str, np.ndarray], err: SensorErrors, rate_hz: float, decimation: int,
