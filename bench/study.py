@@ -82,7 +82,8 @@ def simulation_steps(out: Path, seed: int) -> None:
                 q_hs, p_hs = model.sensor_poses(m.joint_angles_rad, subject.mount)
                 q_ws = sim.quat_mul(m.q_world_body[None], np.swapaxes(q_hs, 0, 1))
                 p_ws = m.p_world_body_m[None] + sim.quat_rotate(m.q_world_body[None], np.swapaxes(p_hs, 0, 1))
-            ideal = sim.ideal_readings(q_ws, p_ws, sim.GYR_RATE_HZ, sim.DECIMATION, sim.EARTH_FIELD_UT)
+            field = sim.EARTH_FIELD_UT + sim._hammer_field(model, m, p_ws)
+            ideal = sim.ideal_readings(q_ws, p_ws, sim.GYR_RATE_HZ, sim.DECIMATION, field)
             bias = sim.measure(ideal, subject.errors, sim.GYR_RATE_HZ, sim.DECIMATION, rng, bias_start=bias)["gyr_bias"][:, -1]
 
     st("glove: sensor poses, ideal and measured readings", sensors)
@@ -126,6 +127,16 @@ def evaluation_steps(root: Path) -> None:
     st.show(f"one subject's evaluation in this process ({root.name})")
 
 
+def warm_up(folder: Path) -> None:
+    """One short-protocol subject simulated and evaluated here: the kernels the timed runs use are
+    compiled once (after an edit of the numerical core) and on disk, so that no timing below, and
+    no worker, pays for compiling them (each worker still loads them: that is part of its time)."""
+    from handbench.pipeline import Evaluator
+    from handbench.simulate.session import write_subject
+
+    Evaluator(write_subject(folder, 0, 99, "short")).evaluate(FILTERS, {}, traces=False)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--subjects", type=int, default=8)
@@ -149,6 +160,11 @@ def main() -> None:
     print(f"{args.subjects} subjects, full protocol, seed {args.seed}, {args.workers} processes; {os.cpu_count()} cores; "
           f"{load()}")
     try:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as w:
+            warm_up(Path(w))
+        print(f"warm-up (every kernel compiled, or loaded from numba's cache, before the timings): "
+              f"{time.perf_counter() - t0:.1f} s; {load()}")
         t0 = time.perf_counter()
         paths = simulate_study(out, args.subjects, args.seed, "full", workers=args.workers)
         sim_s = time.perf_counter() - t0

@@ -129,17 +129,21 @@ class HandModel:
 
         ``mount`` ``(18, 4)`` replaces the nominal sensor→segment rotations (e.g. a subject's
         slightly misaligned sensors)."""
-        qs, ps = self.forward_kinematics(angles_rad)
+        return self._sensor_poses(*self.forward_kinematics(angles_rad), mount)
+
+    def _sensor_poses(self, qs: np.ndarray, ps: np.ndarray, mount: np.ndarray | None):
+        """:meth:`sensor_poses` from the segments' poses (:meth:`forward_kinematics`)."""
         seg = np.asarray(self.sensor_segment)
         rot = self.sensor_rotation if mount is None else np.asarray(mount, dtype=np.float64)
-        q = quat_mul(qs[..., seg, :], rot)
-        pos = ps[..., seg, :] + quat_rotate(qs[..., seg, :], self.sensor_position_m)
+        q_seg = qs[..., seg, :]
+        q = quat_mul(q_seg, rot)
+        pos = ps[..., seg, :] + quat_rotate(q_seg, self.sensor_position_m)
         return q, pos
 
     def marker_positions(self, angles_rad: np.ndarray, mount: np.ndarray | None = None) -> np.ndarray:
         """Marker positions (m) in the hand frame, ``(..., 40, 3)``; markers sit on their sensor."""
         qs, ps = self.forward_kinematics(angles_rad)
-        q_sen, p_sen = self.sensor_poses(angles_rad, mount)
+        q_sen, p_sen = self._sensor_poses(qs, ps, mount)  # the segments' poses once, for both
         ms = np.asarray(self.marker_sensor)
         on_sensor = ms >= 0
         out = np.empty(q_sen.shape[:-2] + (len(self.marker_names), 3))

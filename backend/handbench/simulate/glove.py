@@ -139,14 +139,35 @@ def measure(ideal: dict[str, np.ndarray], err: SensorErrors, rate_hz: float, dec
     b0 = err.gyr_bias0_rad_s if bias_start is None else bias_start
     walk = np.cumsum(rng.normal(0.0, err.gyr_bias_rw_rad_s_sqrt_s * math.sqrt(dt), size=(s, n, 3)), axis=1)
     bias = b0[:, None, :] + walk
-    gyr = np.einsum("sij,snj->sni", err.gyr_T, err.gyr_K[:, None, :] * ideal["gyr"]) + bias
+    gyr = _per_sensor_matrices(err.gyr_T, err.gyr_K[:, None, :] * ideal["gyr"]) + bias
     gyr += rng.normal(0.0, err.gyr_density_rad_s * math.sqrt(rate_hz / 2), size=gyr.shape)
     acc_rate = rate_hz / decimation
-    acc = np.einsum("sij,snj->sni", err.acc_T, err.acc_K[:, None, :] * ideal["acc"]) + err.acc_bias_m_s2[:, None, :]
+    acc = _per_sensor_matrices(err.acc_T, err.acc_K[:, None, :] * ideal["acc"]) + err.acc_bias_m_s2[:, None, :]
     acc += rng.normal(0.0, err.acc_density_m_s2 * math.sqrt(acc_rate / 2), size=acc.shape)
-    mag = np.einsum("sij,snj->sni", err.mag_A, ideal["mag"]) + err.mag_h_uT[:, None, :]
+    mag = _per_sensor_matrices(err.mag_A, ideal["mag"]) + err.mag_h_uT[:, None, :]
     mag += rng.normal(0.0, err.mag_sigma_uT, size=mag.shape)
     return {"gyr": gyr, "acc": acc, "mag": mag, "gyr_bias": bias}
+
+
+def _per_sensor_matrices(m: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``out[s, n] = m[s] @ x[s, n]`` — ``np.einsum("sij,snj->sni", m, x)``, one compiled pass."""
+    out = np.empty(x.shape)
+    _matvec(np.ascontiguousarray(m, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64), out)
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _matvec(m, x, out):  # pragma: no cover - compiled
+    """einsum's sum of products: from zero, over j in order."""
+    for s in range(x.shape[0]):
+        for n in range(x.shape[1]):
+            x0, x1, x2 = x[s, n, 0], x[s, n, 1], x[s, n, 2]
+            for i in range(3):
+                acc = 0.0
+                acc += m[s, i, 0] * x0
+                acc += m[s, i, 1] * x1
+                acc += m[s, i, 2] * x2
+                out[s, n, i] = acc
 
 
 def to_counts(values_si: np.ndarray, quantity: str) -> np.ndarray:
