@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -36,6 +37,12 @@ TARGET_EVALUATION_S = 60.0
 
 def load() -> str:
     return "load " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def cpu_s() -> float:
+    """CPU seconds (user + system) of this process and of its finished children (the workers)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 class Steps:
@@ -121,20 +128,21 @@ def evaluation_steps(root: Path) -> None:
         params = make_params(name)
         st(f"{name}: the filter over {len(needed)} recordings",
            lambda name=name, params=params: [ev.orientations(name, params, r) for r in needed])
-    st("optical reference and synchronisation", lambda: [ev.sync(r) for r in needed])
+    st("optical reference and synchronisation",
+       lambda: [ev.sync(r) for r in needed if ev.session.recording(r).vicon is not None])
     for name in FILTERS:
         st(f"{name}: joint angles and Table II", ev.metrics, name, make_params(name))
     st.show(f"one subject's evaluation in this process ({root.name})")
 
 
 def warm_up(folder: Path) -> None:
-    """One short-protocol subject simulated and evaluated here: the kernels the timed runs use are
+    """One full-protocol subject simulated and evaluated here: the kernels the timed runs use are
     compiled once (after an edit of the numerical core) and on disk, so that no timing below, and
     no worker, pays for compiling them (each worker still loads them: that is part of its time)."""
     from handbench.pipeline import Evaluator
     from handbench.simulate.session import write_subject
 
-    Evaluator(write_subject(folder, 0, 99, "short")).evaluate(FILTERS, {}, traces=False)
+    Evaluator(write_subject(folder, 0, 99, "full")).evaluate(FILTERS, {}, traces=False)
 
 
 def main() -> None:
@@ -165,12 +173,13 @@ def main() -> None:
             warm_up(Path(w))
         print(f"warm-up (every kernel compiled, or loaded from numba's cache, before the timings): "
               f"{time.perf_counter() - t0:.1f} s; {load()}")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_s()
         paths = simulate_study(out, args.subjects, args.seed, "full", workers=args.workers)
         sim_s = time.perf_counter() - t0
         print(f"simulation: {sim_s:.1f} s (target ≤ {TARGET_SIMULATION_S:.0f} s: "
-              f"{'met' if sim_s <= TARGET_SIMULATION_S else 'NOT met'}); {load()}")
-        t0 = time.perf_counter()
+              f"{'met' if sim_s <= TARGET_SIMULATION_S else 'NOT met'}), {cpu_s() - c0:.1f} CPU s in all processes; "
+              f"{load()}")
+        t0, c0 = time.perf_counter(), cpu_s()
         ex = LocalExecutor(args.workers)
         try:
             result = run_study(paths, filters=FILTERS, executor=ex)
@@ -179,8 +188,8 @@ def main() -> None:
         ev_s = time.perf_counter() - t0
         assert not result["excluded"], result["excluded"]
         print(f"evaluation: {ev_s:.1f} s (target ≤ {TARGET_EVALUATION_S:.0f} s: "
-              f"{'met' if ev_s <= TARGET_EVALUATION_S else 'NOT met'}); {len(result['subjects'])} subjects, "
-              f"{len(FILTERS)} algorithms; {load()}")
+              f"{'met' if ev_s <= TARGET_EVALUATION_S else 'NOT met'}), {cpu_s() - c0:.1f} CPU s in all processes; "
+              f"{len(result['subjects'])} subjects, {len(FILTERS)} algorithms; {load()}")
         if not args.no_steps:
             import numpy as np
 

@@ -152,3 +152,49 @@ def test_cli_errors_are_clear():
         p = subprocess.run([sys.executable, "-m", "handbench.cli", *args], capture_output=True, text=True)
         assert p.returncode == 2, args
         assert msg in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("layout", [dict(compression="gzip", chunks=True),
+                                    dict(compression="gzip", shuffle=True), dict(compression="gzip", chunks=1000),
+                                    dict(), dict(compression="lzf")],
+                         ids=["one-deflated-chunk", "shuffled", "many-chunks", "contiguous", "lzf"])
+def test_hdf5_layouts_read_the_same(tmp_path, broad_trials, layout):
+    """BROAD's own layout (each field one deflated chunk) is inflated without h5py's read; any other
+    layout is read by h5py: every one gives the trial's values."""
+    import h5py
+
+    t = broad_trials["14"]
+    path = tmp_path / "14_copy.hdf5"
+    with h5py.File(path, "w") as f:
+        for key, values in (("imu_gyr", t.gyr_rad_s), ("imu_acc", t.acc_m_s2), ("imu_mag", t.mag_uT),
+                            ("opt_quat", t.opt_quat_enu), ("movement", t.movement)):
+            opts = dict(layout)
+            if opts.get("chunks") is True:
+                opts["chunks"] = values.shape
+            elif isinstance(opts.get("chunks"), int):
+                opts["chunks"] = (opts["chunks"],) + values.shape[1:]
+            f.create_dataset(key, data=values, **opts)
+        f.attrs["sampling_rate"] = t.rate_hz
+    got = read_broad(path)
+    for field in ("gyr_rad_s", "acc_m_s2", "mag_uT", "opt_quat_enu", "movement"):
+        np.testing.assert_array_equal(getattr(got, field), getattr(t, field))
+    assert got.rate_hz == t.rate_hz
+
+
+def test_a_corrupt_deflated_chunk_is_a_clear_error(tmp_path, broad_trials):
+    import h5py
+
+    t = broad_trials["14"]
+    path = tmp_path / "14_broken.hdf5"
+    with h5py.File(path, "w") as f:
+        for key, values in (("imu_gyr", t.gyr_rad_s), ("imu_acc", t.acc_m_s2), ("imu_mag", t.mag_uT),
+                            ("opt_quat", t.opt_quat_enu), ("movement", t.movement)):
+            f.create_dataset(key, data=values, compression="gzip", chunks=values.shape)
+        f.attrs["sampling_rate"] = t.rate_hz
+        offset = f["imu_acc"].id.get_offset() if f["imu_acc"].chunks is None else \
+            f["imu_acc"].id.get_chunk_info(0).byte_offset
+    raw = bytearray(path.read_bytes())
+    raw[offset + 100:offset + 400] = bytes(300)  # zeros in the middle of the deflate stream
+    path.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match="14_broken.hdf5: not a readable HDF5 file"):
+        read_broad(path)

@@ -74,12 +74,38 @@ def _read_hdf5(path: Path) -> dict:
 
     try:
         with h5py.File(path, "r") as f:
-            raw = {k: f[k][()] for k in f.keys() if k in _FIELDS}
+            raw = {k: _dataset(f[k]) for k in f.keys() if k in _FIELDS and isinstance(f[k], h5py.Dataset)}
             if "sampling_rate" in f.attrs:
                 raw["sampling_rate"] = f.attrs["sampling_rate"]
     except OSError as e:
         raise ValueError(f"{path}: not a readable HDF5 file ({e})") from None
     return raw
+
+
+_DEFLATE = 1  # HDF5's filter id of zlib's deflate (H5Z_FILTER_DEFLATE)
+
+
+def _dataset(d) -> np.ndarray:
+    """A dataset's values.  BROAD stores each field as one deflated chunk: that chunk is read as
+    it is on disk and inflated by zlib, which lets other threads run meanwhile (h5py's own read
+    holds the interpreter while it inflates — the filter beside it would wait); anything else
+    (other filters, several chunks, no floating-point numbers) is read by h5py."""
+    import zlib
+
+    plist = d.id.get_create_plist()
+    if (d.chunks is None or d.chunks != d.shape or d.dtype.kind != "f" or plist.get_nfilters() != 1
+            or plist.get_filter(0)[0] != _DEFLATE or d.size == 0):
+        return d[()]
+    mask, chunk = d.id.read_direct_chunk((0,) * d.ndim)
+    if mask != 0:  # the filter was skipped for this chunk: stored as it is
+        return d[()]
+    try:
+        data = zlib.decompress(chunk)
+    except zlib.error:
+        return d[()]  # h5py says what is wrong with it
+    if len(data) != d.size * d.dtype.itemsize:
+        raise OSError(f"dataset {d.name}: its chunk holds {len(data)} bytes, expected {d.size * d.dtype.itemsize}")
+    return np.frombuffer(data, dtype=d.dtype).reshape(d.shape).copy()  # writable, as h5py gives it
 
 
 def _read_mat(path: Path) -> dict:
