@@ -46,22 +46,23 @@ def cpu_s() -> float:
 
 
 class Steps:
-    """Wall seconds of named steps, in order."""
+    """Wall and CPU seconds (this process and its finished children: the C3D parsers) of named
+    steps, in order."""
 
     def __init__(self):
-        self.rows: list[tuple[str, float]] = []
+        self.rows: list[tuple[str, float, float]] = []
 
     def __call__(self, name: str, fn, *args, **kw):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_s()
         out = fn(*args, **kw)
-        self.rows.append((name, time.perf_counter() - t0))
+        self.rows.append((name, time.perf_counter() - t0, cpu_s() - c0))
         return out
 
     def show(self, title: str) -> None:
-        total = sum(s for _, s in self.rows)
-        print(f"  {title}: {total:.2f} s")
-        for name, s in self.rows:
-            print(f"    {name:<44} {s:7.2f} s  {100 * s / total:5.1f} %")
+        total = sum(r[1] for r in self.rows)
+        print(f"  {title}: {total:.2f} s, {sum(r[2] for r in self.rows):.2f} CPU s")
+        for name, s, c in self.rows:
+            print(f"    {name:<52} {s:7.2f} s {c:7.2f} CPU s  {100 * s / total:5.1f} %")
 
 
 def simulation_steps(out: Path, seed: int) -> None:
@@ -103,24 +104,22 @@ def simulation_steps(out: Path, seed: int) -> None:
 
     st("VICON: markers", markers)
     total = st("the whole subject written (all of the above, then the files)", sim.write_subject, out, 0, seed, "full")
-    compute = sum(s for _, s in st.rows[:-1])
-    st.rows[-1] = ("writing (whole subject − the steps above)", st.rows[-1][1] - compute)
+    st.rows[-1] = ("writing (whole subject − the steps above)", st.rows[-1][1] - sum(r[1] for r in st.rows[:-1]),
+                   st.rows[-1][2] - sum(r[2] for r in st.rows[:-1]))
     st.show(f"one subject in this process ({n / sim.GYR_RATE_HZ / 60:.1f} min of recordings, {total.name})")
 
 
 def evaluation_steps(root: Path) -> None:
     """One subject's evaluation again, in this process (its calibration fitted anew)."""
-    from handbench.calibration.session import FILE
+    from handbench.calibration.stored import session_calibration
     from handbench.filters import make_params
     from handbench.io.session import load_session
     from handbench.pipeline import Evaluator
 
-    (root / FILE).unlink(missing_ok=True)
     st = Steps()
-    st("read the session", load_session, root)
-    (root / FILE).unlink(missing_ok=True)
-    ev = st("read the session and fit its calibration", Evaluator, root)
-    st.rows[1] = ("fit the calibration", st.rows[1][1] - st.rows[0][1])
+    session = st("read the session (glove tables, C3D in child processes)", load_session, root)
+    st("fit the calibration", session_calibration, session, refit=True)
+    ev = Evaluator(root)  # reads the session again and the calibration just stored (not timed)
     needed = [r.id for r in ev.session.recordings
               if r.kind in ("repeatability_flat", "repeatability_clenched", "static_grasps", "circular_pointing")]
     st("calibrated glove data of the evaluated recordings", lambda: [ev.prepared(r) for r in needed])
