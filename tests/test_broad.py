@@ -198,3 +198,18 @@ def test_a_corrupt_deflated_chunk_is_a_clear_error(tmp_path, broad_trials):
     path.write_bytes(bytes(raw))
     with pytest.raises(ValueError, match="14_broken.hdf5: not a readable HDF5 file"):
         read_broad(path)
+
+
+def test_the_command_line_does_not_import_the_simulator():
+    """`handbench broad`'s start-up: the command line imports neither the simulator nor scipy's
+    signal and statistics packages (1 s of its 1.6 s import before; the effects' names it lists
+    come from handbench.simulate.effects)."""
+    code = ("import sys, handbench.cli; print(sorted(m for m in ('handbench.simulate.realism', 'handbench.simulate.imu', "
+            "'scipy.signal', 'scipy.stats') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert p.stdout.strip() == "[]", p.stdout
+    from handbench.simulate import MPU9150, simulate_imu  # still there, imported at first use
+    from handbench.simulate.effects import EFFECTS
+    from handbench.simulate.realism import EFFECTS as REALISM_EFFECTS
+
+    assert EFFECTS is REALISM_EFFECTS and callable(simulate_imu) and MPU9150 is not None
