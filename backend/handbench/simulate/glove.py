@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from numba import njit
 
 from handbench.kinematics.quaternion import quat_conj, quat_mul, quat_rotate
 
@@ -94,7 +94,9 @@ def ideal_readings(q_ws: np.ndarray, p_ws: np.ndarray, rate_hz: float, decimatio
     dt = 1.0 / rate_hz
     s, n, _ = q_ws.shape
     dq = quat_mul(quat_conj(q_ws[:, :-1]), q_ws[:, 1:])
-    rv = Rotation.from_quat(dq.reshape(-1, 4), scalar_first=True).as_rotvec().reshape(s, n - 1, 3)
+    rv = np.empty((s * (n - 1), 3))
+    _rotvec_rows(dq.reshape(-1, 4), rv)
+    rv = rv.reshape(s, n - 1, 3)
     gyr = np.concatenate([rv[:, :1], rv], axis=1) / dt
     acc_lin = np.gradient(np.gradient(p_ws, dt, axis=1), dt, axis=1)
     qa = q_ws[:, ::decimation]
@@ -102,6 +104,29 @@ def ideal_readings(q_ws: np.ndarray, p_ws: np.ndarray, rate_hz: float, decimatio
     acc = quat_rotate(quat_conj(qa), f)
     mag = quat_rotate(quat_conj(qa), field_uT[:, ::decimation])
     return {"gyr": gyr, "acc": acc, "mag": mag}
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rotvec_rows(q, out):  # pragma: no cover - compiled
+    """Rotation vectors of quaternions ``(M, 4)`` (wxyz) — scipy's ``Rotation.from_quat(q,
+    scalar_first=True).as_rotvec()`` operation for operation (normalised, the canonical sign,
+    ``θ = 2 atan2(‖u‖, w)``, ``θ / sin(θ/2)`` or its series below 10⁻³ rad), so its bits, in one
+    pass (tests/test_simulator.py checks them against scipy)."""
+    for i in range(q.shape[0]):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / n, y / n, z / n, w / n
+        if w < 0.0 or (w == 0.0 and (x < 0.0 or (x == 0.0 and (y < 0.0 or (y == 0.0 and z < 0.0))))):
+            x, y, z, w = -x, -y, -z, -w
+        angle = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+        if angle <= 1e-3:
+            a2 = angle * angle
+            scale = 2.0 + a2 / 12.0 + 7.0 * a2 * a2 / 2880.0
+        else:
+            scale = angle / math.sin(angle / 2.0)
+        out[i, 0] = scale * x
+        out[i, 1] = scale * y
+        out[i, 2] = scale * z
 
 
 def measure(ideal: dict[str, np.ndarray], err: SensorErrors, rate_hz: float, decimation: int,
@@ -114,14 +139,35 @@ def measure(ideal: dict[str, np.ndarray], err: SensorErrors, rate_hz: float, dec
     b0 = err.gyr_bias0_rad_s if bias_start is None else bias_start
     walk = np.cumsum(rng.normal(0.0, err.gyr_bias_rw_rad_s_sqrt_s * math.sqrt(dt), size=(s, n, 3)), axis=1)
     bias = b0[:, None, :] + walk
-    gyr = np.einsum("sij,snj->sni", err.gyr_T, err.gyr_K[:, None, :] * ideal["gyr"]) + bias
+    gyr = _per_sensor_matrices(err.gyr_T, err.gyr_K[:, None, :] * ideal["gyr"]) + bias
     gyr += rng.normal(0.0, err.gyr_density_rad_s * math.sqrt(rate_hz / 2), size=gyr.shape)
     acc_rate = rate_hz / decimation
-    acc = np.einsum("sij,snj->sni", err.acc_T, err.acc_K[:, None, :] * ideal["acc"]) + err.acc_bias_m_s2[:, None, :]
+    acc = _per_sensor_matrices(err.acc_T, err.acc_K[:, None, :] * ideal["acc"]) + err.acc_bias_m_s2[:, None, :]
     acc += rng.normal(0.0, err.acc_density_m_s2 * math.sqrt(acc_rate / 2), size=acc.shape)
-    mag = np.einsum("sij,snj->sni", err.mag_A, ideal["mag"]) + err.mag_h_uT[:, None, :]
+    mag = _per_sensor_matrices(err.mag_A, ideal["mag"]) + err.mag_h_uT[:, None, :]
     mag += rng.normal(0.0, err.mag_sigma_uT, size=mag.shape)
     return {"gyr": gyr, "acc": acc, "mag": mag, "gyr_bias": bias}
+
+
+def _per_sensor_matrices(m: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``out[s, n] = m[s] @ x[s, n]`` — ``np.einsum("sij,snj->sni", m, x)``, one compiled pass."""
+    out = np.empty(x.shape)
+    _matvec(np.ascontiguousarray(m, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64), out)
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _matvec(m, x, out):  # pragma: no cover - compiled
+    """einsum's sum of products: from zero, over j in order."""
+    for s in range(x.shape[0]):
+        for n in range(x.shape[1]):
+            x0, x1, x2 = x[s, n, 0], x[s, n, 1], x[s, n, 2]
+            for i in range(3):
+                acc = 0.0
+                acc += m[s, i, 0] * x0
+                acc += m[s, i, 1] * x1
+                acc += m[s, i, 2] * x2
+                out[s, n, i] = acc
 
 
 def to_counts(values_si: np.ndarray, quantity: str) -> np.ndarray:
