@@ -105,8 +105,10 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     assert page.locator("[data-testid=sessions] tbody tr").count() == 1  # the bundled sample
     # a new user's first look: the sample, processed on first start, has a working dashboard
     page.locator("[data-testid=sessions] tbody a").first.click()
+    # (the bound only catches a hang: on a fresh checkout this first run compiles every kernel —
+    # minutes on a loaded 2-core machine, as in test_api's first start)
     page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
-                           " return e && e.data && e.data.length >= 2; }", timeout=120000)
+                           " return e && e.data && e.data.length >= 2; }", timeout=600000)
     assert page.get_by_test_id("trace-vqf").count() == 1  # VQF, beyond the paper, beside the three
     page.get_by_role("link", name="Sessions").click()
     page.get_by_role("heading", name="Sessions").wait_for()
@@ -173,10 +175,12 @@ def test_upload_tune_view_export(service, browser, tmp_path):
 
     # move the β slider (keyboard, as a user would): trace and error follow (how fast is a
     # benchmark's question, not a test's: the wait only bounds a hang)
-    # (each plot's data array is kept to see which plots get new data: only Madgwick's trace and the
-    # one bar chart whose numbers the tuned recording changes — pointing — may)
-    page.evaluate("() => { window.__plots = {}; document.querySelectorAll('.plot').forEach("
-                  "e => window.__plots[e.dataset.testid] = e.data); }")
+    # (each plot's data values are kept to see which plots get new data: only Madgwick's trace and the
+    # one bar chart whose numbers the tuned recording changes — pointing — may; values, not the
+    # arrays: a restyle puts new y arrays inside plotly's own data)
+    values = "(e) => JSON.stringify((e.data || []).map(t => [t.name, Array.from(t.x || []), Array.from(t.y || [])]))"
+    page.evaluate(f"() => {{ const v = {values}; window.__plots = {{}}; document.querySelectorAll('.plot').forEach("
+                  "e => window.__plots[e.dataset.testid] = v(e)); }")
     slider = page.get_by_test_id("slider-madgwick-beta")
     slider.focus()
     for _ in range(60):  # 60 steps of 0.0005 rad/s: β 0.041 → 0.071
@@ -190,8 +194,8 @@ def test_upload_tune_view_export(service, browser, tmp_path):
         arg=[before, err_before], timeout=20000)
     assert page.get_by_test_id("rec-error-ekf").inner_text() == ekf_before  # only Madgwick re-ran
     time.sleep(1)
-    redrawn = page.evaluate("() => [...document.querySelectorAll('.plot')].filter("
-                            "e => e.data !== window.__plots[e.dataset.testid]).map(e => e.dataset.testid).sort()")
+    redrawn = page.evaluate(f"() => {{ const v = {values}; return [...document.querySelectorAll('.plot')].filter("
+                            "e => v(e) !== window.__plots[e.dataset.testid]).map(e => e.dataset.testid).sort(); }")
     assert redrawn == ["fig-pointing", "trace-madgwick"], redrawn
     # a typed value the filter does not accept is refused with its range and unit (the backend's
     # range, from /api/filters: wider than the slider's)
