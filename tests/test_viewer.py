@@ -14,6 +14,7 @@ import uvicorn
 
 from handbench.api.app import SAMPLE_SESSION, create_app
 from handbench.api.settings import Settings
+from handbench.api.viewers import REPOSE_EVERY_S
 from handbench.kinematics import quat_from_axis_angle, quat_rotate
 from handbench.model import load_hand_model
 from handbench.pipeline import Evaluator, make_params
@@ -247,6 +248,19 @@ def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(servi
         after_tune = c.get(f"/api/sessions/{sid}/viewer/poses").json()
         assert not np.allclose(after_tune["madgwick"]["wxyz"], after_seek["madgwick"]["wxyz"], atol=1e-6)
         np.testing.assert_allclose(after_tune["ekf"]["wxyz"], after_seek["ekf"]["wxyz"])
+        # two more changes at once: the hand is re-posed at most every REPOSE_EVERY_S, the newest gains last
+        def retune_and_settle(*betas):
+            for beta in betas:
+                r = c.post(f"/api/sessions/{sid}/retune", json={"filter": "madgwick", "params": {"beta": beta, "zeta": 0.5},
+                                                             "recording": "static_grasps"})
+                assert r.status_code == 200, r.text
+            time.sleep(3 * REPOSE_EVERY_S)
+            return np.array(c.get(f"/api/sessions/{sid}/viewer/poses").json()["madgwick"]["wxyz"])
+
+        newest = retune_and_settle(1.0, 0.2)
+        assert not np.allclose(newest, after_tune["madgwick"]["wxyz"], atol=1e-6)
+        assert not np.allclose(retune_and_settle(1.0), newest, atol=1e-6)  # β 1.0 poses it otherwise
+        np.testing.assert_array_equal(retune_and_settle(0.2), newest)  # what the pair left: β 0.2's
         assert grasp.shape != tuned.shape or np.any(grasp != tuned)
         browser.close()
     # the websocket refuses a client without the token

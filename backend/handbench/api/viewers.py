@@ -4,6 +4,7 @@ the session is closed or deleted and when the service stops."""
 
 from __future__ import annotations
 
+import logging
 import threading
 
 from handbench.filters import make_params
@@ -15,6 +16,7 @@ ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")  # the paper's three
 
 
 MAX_OPEN = 4  # viser servers kept at once; opening another closes the least recently opened
+REPOSE_EVERY_S = 0.25  # a session's hands re-posed after gain changes at most this often
 
 
 class Viewers:
@@ -24,6 +26,7 @@ class Viewers:
         self._params: dict[str, dict[str, dict]] = {}  # per session: the gains each hand shows
         self._method: dict[str, str] = {}  # per session: the joint-angle method of its hands
         self._guard = threading.RLock()
+        self._repose: dict[str, dict] = {}  # per session: the newest re-pose waiting, and when the last ran
 
     def get(self, sid: str) -> HandScene | None:
         return self._scenes.get(sid)
@@ -62,12 +65,52 @@ class Viewers:
 
     def retune(self, sid: str, algorithm: str, overrides: dict, recording: str) -> bool:
         """After a gain change on ``recording``: re-pose that algorithm's hand if the viewer shows
-        it there (a viewer closed or re-pointed meanwhile is left alone)."""
+        it there (a viewer closed or re-pointed meanwhile is left alone) — at most every
+        :data:`REPOSE_EVERY_S` per session, the newest gains last.  A slider dragged answers a tune
+        call every ~0.1 s; each re-pose makes every open page render its 3D view again (≈ 0.1 s of
+        a software-WebGL page's main thread), which then held back the plots the user watches."""
+        import time
+
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None or scene.recording != recording or algorithm not in self._params.get(sid, {}):
                 return False
             self._params[sid][algorithm] = dict(overrides)
+            state = self._repose.setdefault(sid, {"last": 0.0, "waiting": {}, "timer": None})
+            state["waiting"][algorithm] = (dict(overrides), recording)
+            if state["timer"] is not None:
+                return True  # the timer set re-poses it, with these gains
+            wait = state["last"] + REPOSE_EVERY_S - time.monotonic()
+            if wait > 0:
+                state["timer"] = threading.Timer(wait, self._repose_waiting, (sid,))
+                state["timer"].daemon = True
+                state["timer"].start()
+                return True
+        return self._repose_waiting(sid)
+
+    def _repose_waiting(self, sid: str) -> bool:
+        import time
+
+        with self._guard:
+            state = self._repose.get(sid)
+            if state is None:
+                return False
+            waiting, state["waiting"], state["timer"] = state["waiting"], {}, None
+            state["last"] = time.monotonic()
+        ok = True
+        for algorithm, (overrides, recording) in waiting.items():
+            try:
+                ok = self._set_track(sid, algorithm, overrides, recording) and ok
+            except Exception:  # on a timer's thread: nobody to answer; the session may be gone
+                logging.getLogger("handbench.api").exception("re-posing %s's %s hand failed", sid, algorithm)
+                ok = False
+        return ok
+
+    def _set_track(self, sid: str, algorithm: str, overrides: dict, recording: str) -> bool:
+        with self._guard:
+            scene = self._scenes.get(sid)
+            if scene is None or scene.recording != recording:
+                return False
         track = self._track(sid, algorithm, recording, overrides)
         try:
             scene.set_track(algorithm, *track)
@@ -77,6 +120,9 @@ class Viewers:
 
     def close(self, sid: str) -> bool:
         with self._guard:
+            timer = self._repose.pop(sid, {}).get("timer")
+            if timer is not None:
+                timer.cancel()
             scene = self._scenes.pop(sid, None)
             self._params.pop(sid, None)
             self._method.pop(sid, None)
