@@ -17,6 +17,7 @@ ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")  # the paper's three
 
 MAX_OPEN = 4  # viser servers kept at once; opening another closes the least recently opened
 REPOSE_EVERY_S = 0.25  # a session's hands re-posed after gain changes at most this often
+REPOSE_AFTER_S = 0.15  # … and this long after the tune call's answer (its plot drawn first)
 
 
 class Viewers:
@@ -65,10 +66,11 @@ class Viewers:
 
     def retune(self, sid: str, algorithm: str, overrides: dict, recording: str) -> bool:
         """After a gain change on ``recording``: re-pose that algorithm's hand if the viewer shows
-        it there (a viewer closed or re-pointed meanwhile is left alone) — at most every
-        :data:`REPOSE_EVERY_S` per session, the newest gains last.  A slider dragged answers a tune
-        call every ~0.1 s; each re-pose makes every open page render its 3D view again (≈ 0.1 s of
-        a software-WebGL page's main thread), which then held back the plots the user watches."""
+        it there (a viewer closed or re-pointed meanwhile is left alone) — :data:`REPOSE_AFTER_S`
+        after the answer and at most every :data:`REPOSE_EVERY_S` per session, the newest gains
+        last.  Each re-pose makes every open page render its 3D view again (≈ 0.1 s of a
+        software-WebGL page's main thread): at once, it held back the plot the user waits for, and a
+        dragged slider (an answer every ~0.1 s) re-posed it without a pause."""
         import time
 
         with self._guard:
@@ -80,13 +82,11 @@ class Viewers:
             state["waiting"][algorithm] = (dict(overrides), recording)
             if state["timer"] is not None:
                 return True  # the timer set re-poses it, with these gains
-            wait = state["last"] + REPOSE_EVERY_S - time.monotonic()
-            if wait > 0:
-                state["timer"] = threading.Timer(wait, self._repose_waiting, (sid,))
-                state["timer"].daemon = True
-                state["timer"].start()
-                return True
-        return self._repose_waiting(sid)
+            wait = max(REPOSE_AFTER_S, state["last"] + REPOSE_EVERY_S - time.monotonic())
+            state["timer"] = threading.Timer(wait, self._repose_waiting, (sid,))
+            state["timer"].daemon = True
+            state["timer"].start()
+        return True
 
     def _repose_waiting(self, sid: str) -> bool:
         import time
