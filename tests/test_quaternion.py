@@ -128,18 +128,10 @@ def test_compiled_product_and_rotation_are_numpys_bits(monkeypatch, shapes):
     else:
         p, q = make(shapes[0], 4), make(shapes[1], 4)
     v = make(shapes[1], 3)
-    got_mul, got_rot, got_rot_l = quat_mul(p, q), quat_rotate(p, v), quat_rotate(q, make(shapes[0], 3) if
-                                                                                  shapes[0] != "swapped" else v)
-    monkeypatch.setattr(qm, "_COMPILED_ROWS", 10 ** 12)  # the numpy path
-    rng = np.random.default_rng(5)
-    if shapes[0] == "swapped":
-        p = np.swapaxes(rng.normal(size=(300, 7, 4)), 0, 1)
-        q = make(shapes[1], 4)
-    else:
-        p, q = make(shapes[0], 4), make(shapes[1], 4)
-    v = make(shapes[1], 3)
-    want_mul, want_rot = quat_mul(p, q), quat_rotate(p, v)
-    want_rot_l = quat_rotate(q, make(shapes[0], 3) if shapes[0] != "swapped" else v)
+    vl = make(shapes[0], 3) if shapes[0] != "swapped" else v
+    got_mul, got_rot, got_rot_l = quat_mul(p, q), quat_rotate(p, v), quat_rotate(q, vl)
+    monkeypatch.setattr(qm, "_COMPILED_ROWS", 10 ** 12)  # the numpy path, on the same operands
+    want_mul, want_rot, want_rot_l = quat_mul(p, q), quat_rotate(p, v), quat_rotate(q, vl)
     for got, want in ((got_mul, want_mul), (got_rot, want_rot), (got_rot_l, want_rot_l)):
         assert got.shape == want.shape
         np.testing.assert_array_equal(got, want)

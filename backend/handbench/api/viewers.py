@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 
 from handbench.filters import make_params
 from handbench.viewer.scene import HAND_NAMES, HandScene
@@ -71,8 +72,6 @@ class Viewers:
         last.  Each re-pose makes every open page render its 3D view again (≈ 0.1 s of a
         software-WebGL page's main thread): at once, it held back the plot the user waits for, and a
         dragged slider (an answer every ~0.1 s) re-posed it without a pause."""
-        import time
-
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None or scene.recording != recording or algorithm not in self._params.get(sid, {}):
@@ -89,8 +88,6 @@ class Viewers:
         return True
 
     def _repose_waiting(self, sid: str) -> bool:
-        import time
-
         with self._guard:
             state = self._repose.get(sid)
             if state is None:
