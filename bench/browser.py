@@ -109,10 +109,17 @@ def pct(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, round(q * (len(xs) - 1)))]
 
 
-def fps(page, seconds: float = 3.0) -> float:
-    f0 = page.evaluate("() => window.__hb.frames")
+COUNT_FRAMES = "() => { if (window.__frames !== undefined) return; window.__frames = 0;" \
+    " const t = () => { window.__frames++; requestAnimationFrame(t); }; requestAnimationFrame(t); }"
+
+
+def fps(page, view, seconds: float = 3.0) -> tuple[float, float]:
+    """Frames per second of the dashboard's page and of the 3D view's (its own frame, sandboxed: a
+    process of its own, so the two differ)."""
+    f0, v0 = page.evaluate("() => window.__hb.frames"), view.evaluate("() => window.__frames")
     time.sleep(seconds)
-    return (page.evaluate("() => window.__hb.frames") - f0) / seconds
+    return ((page.evaluate("() => window.__hb.frames") - f0) / seconds,
+            (view.evaluate("() => window.__frames") - v0) / seconds)
 
 
 def one_move(page, filt: str, key: str = "ArrowRight") -> tuple[float, float, list[str], float]:
@@ -202,13 +209,16 @@ def main() -> None:
                     " return g ? String(g.getParameter(i ? i.UNMASKED_RENDERER_WEBGL : g.RENDERER)) : 'no WebGL'; }")
                 print(f"Chromium {browser.version}, compositing {'GPU (SwiftShader GL)' if args.gpu_compositing else 'software'}"
                       f", 3D view's WebGL: {renderer}")
+                view = next(f for f in page.frames if "/viewer/" in f.url)
+                view.evaluate(COUNT_FRAMES)
                 time.sleep(1.0)
-                idle_fps = fps(page)
+                idle_fps, idle_view = fps(page, view)
                 page.get_by_role("button", name="Play").click()
-                play_fps = fps(page)
+                play_fps, play_view = fps(page, view)
                 page.get_by_role("button", name="Pause").click()
-                print(f"dashboard loaded (plots drawn) in {load_s:.2f} s; frame rate with the 3D view open: "
-                      f"idle {idle_fps:.0f} fps, playing {play_fps:.0f} fps (target ≥ 30)")
+                print(f"dashboard loaded (plots drawn) in {load_s:.2f} s; frame rate with the 3D view open "
+                      f"(target ≥ 30): the page idle {idle_fps:.0f} fps, playing {play_fps:.0f} fps; the 3D view "
+                      f"idle {idle_view:.0f} fps, playing {play_view:.0f} fps")
                 rows = []
                 for filt in filters:
                     slider = page.get_by_test_id(f"slider-{filt}-{gains[filt]}")

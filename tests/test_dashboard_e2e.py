@@ -171,6 +171,8 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     # the 3D view connected through the service's proxy
     frame = page.frame_locator("[data-testid=viewer]")
     frame.get_by_text("Connected").wait_for(timeout=60000)
+    # framed sandboxed: an opaque origin (a process of its own, no reach into the dashboard)
+    assert frame.locator("body").evaluate("() => self.origin") == "null"
     page.screenshot(path=str(ARTIFACTS / "dashboard.png"), full_page=True)
 
     # move the β slider (keyboard, as a user would): trace and error follow (how fast is a

@@ -14,7 +14,7 @@ import uvicorn
 
 from handbench.api.app import SAMPLE_SESSION, create_app
 from handbench.api.settings import Settings
-from handbench.api.viewers import REPOSE_EVERY_S
+from handbench.api.viewers import REPOSE_MAX_WAIT_S
 from handbench.kinematics import quat_from_axis_angle, quat_rotate
 from handbench.model import load_hand_model
 from handbench.pipeline import Evaluator, make_params
@@ -196,6 +196,23 @@ def test_visers_own_port_answers_only_the_proxy(service):
 
     assert asyncio.run(via_proxy("http://evil.example")) == 403
     assert asyncio.run(via_proxy(f"http://127.0.0.1:{port}")) == 101
+    # the dashboard's sandboxed frame (Origin null, no cookie) gets in with the viewer's key only
+    socket = c.get(f"/api/sessions/{sid}/viewer").json()["socket"]
+    key = socket.split("?key=")[1]
+    assert socket == f"/viewer/{sid}?key={key}" and len(key) >= 32
+
+    async def sandboxed(query, origin="null"):
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{port}/viewer/{sid}{query}", subprotocols=["viser-v1"],
+                                          origin=origin):
+                return 101
+        except websockets.exceptions.InvalidStatus as e:
+            return e.response.status_code
+
+    assert asyncio.run(sandboxed(f"?key={key}")) == 101
+    for query in ("", "?key=", f"?key={key[:-1]}x", f"?monkey={key}", f"?key={key}".upper()):
+        assert asyncio.run(sandboxed(query)) == 403, query
+    assert asyncio.run(sandboxed(f"?key={key}", origin="http://evil.example")) == 403  # only an opaque origin
 
 
 def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(service, tmp_path):
@@ -248,13 +265,13 @@ def test_viewer_in_chromium_through_the_proxy_follows_seek_and_gain_change(servi
         after_tune = c.get(f"/api/sessions/{sid}/viewer/poses").json()
         assert not np.allclose(after_tune["madgwick"]["wxyz"], after_seek["madgwick"]["wxyz"], atol=1e-6)
         np.testing.assert_allclose(after_tune["ekf"]["wxyz"], after_seek["ekf"]["wxyz"])
-        # two more changes at once: the hand is re-posed at most every REPOSE_EVERY_S, the newest gains last
+        # two more changes at once: the hand is re-posed once the gains rest, with the newest
         def retune_and_settle(*betas):
             for beta in betas:
                 r = c.post(f"/api/sessions/{sid}/retune", json={"filter": "madgwick", "params": {"beta": beta, "zeta": 0.5},
                                                              "recording": "static_grasps"})
                 assert r.status_code == 200, r.text
-            time.sleep(3 * REPOSE_EVERY_S)
+            time.sleep(REPOSE_MAX_WAIT_S + 0.5)
             return np.array(c.get(f"/api/sessions/{sid}/viewer/poses").json()["madgwick"]["wxyz"])
 
         newest = retune_and_settle(1.0, 0.2)

@@ -251,6 +251,8 @@ class ViewerUpdate(BaseModel):
 class ViewerState(BaseModel):
     session_id: str
     url: str = Field(description="the viewer page (through this service)")
+    socket: str = Field(description="the viewer's websocket path with its key (a sandboxed page has no cookie: "
+                                    "give it as viser's ?websocket= URL)")
     recording: str | None
     t_s: float
     layout: Literal["side_by_side", "overlay"]

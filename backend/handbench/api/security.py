@@ -8,6 +8,9 @@
   from a browser (curl, the CLI, scripts) and passes: CSRF is an attack through a browser.  This
   holds with and without an access token, so a ``multipart/form-data`` POST from another site
   (a "simple" request, which no preflight stops) is refused (403).
+  The one exception: the dashboard frames the 3D viewer sandboxed (an opaque origin), whose
+  websocket says ``Origin: null`` and carries no cookie; it is let through when it carries a
+  viewer key, which the viewer's route compares with the open scene's (``routes/viewer.py``).
 * **Body limits** — an upload larger than ``max_upload_mb`` and any other body larger than
   ``max_body_kb`` is refused with 413 from its ``Content-Length`` before it is read, or as soon as
   a chunked body crosses the limit.
@@ -23,7 +26,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
-from urllib.parse import urlsplit
+from urllib.parse import parse_qsl, urlsplit
 
 __all__ = ["Guard", "LOOPBACK_HOSTS", "allowed_hosts", "is_loopback"]
 
@@ -170,6 +173,8 @@ class Guard:
                                          f"the names this service is reached by")
         if scope["type"] == "http" and scope["method"] not in _UNSAFE:
             return None
+        if scope["type"] == "websocket" and headers.get("origin") == "null" and _viewer_key_socket(scope):
+            return None  # the sandboxed viewer's socket: its route checks the key it carries
         site = headers.get("sec-fetch-site")
         origin = headers.get("origin")
         trusted = origin is not None and origin.rstrip("/").lower() in self.trusted
@@ -182,6 +187,14 @@ class Guard:
         if trusted or _origin_netloc(origin) == (headers.get("host") or "").lower():
             return None
         return 403, "cross_site", "a request from another origin may not change anything here (Origin)"
+
+
+def _viewer_key_socket(scope) -> bool:
+    """A websocket to the 3D viewer's proxy (``/viewer/{session}``) that carries a ``key``: the
+    dashboard's sandboxed viewer frame, whose key the route compares with the scene's."""
+    parts = scope["path"].strip("/").split("/")
+    query = parse_qsl(scope.get("query_string", b"").decode("latin-1"), keep_blank_values=True)
+    return len(parts) == 2 and parts[0] == "viewer" and any(k == "key" for k, _ in query)
 
 
 class _BodyTooLarge(Exception):

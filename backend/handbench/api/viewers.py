@@ -17,8 +17,8 @@ ALGORITHMS = tuple(n for n in HAND_NAMES if n != "optical")  # the paper's three
 
 
 MAX_OPEN = 4  # viser servers kept at once; opening another closes the least recently opened
-REPOSE_EVERY_S = 0.25  # a session's hands re-posed after gain changes at most this often
-REPOSE_AFTER_S = 0.15  # … and this long after the tune call's answer (its plot drawn first)
+REPOSE_QUIET_S = 0.3  # a session's hands re-posed once its gains have not changed for this long
+REPOSE_MAX_WAIT_S = 1.0  # … or this long after the first change not shown yet (a long drag)
 
 
 class Viewers:
@@ -67,33 +67,36 @@ class Viewers:
 
     def retune(self, sid: str, algorithm: str, overrides: dict, recording: str) -> bool:
         """After a gain change on ``recording``: re-pose that algorithm's hand if the viewer shows
-        it there (a viewer closed or re-pointed meanwhile is left alone) — :data:`REPOSE_AFTER_S`
-        after the answer and at most every :data:`REPOSE_EVERY_S` per session, the newest gains
-        last.  Each re-pose makes every open page render its 3D view again (≈ 0.1 s of a
-        software-WebGL page's main thread): at once, it held back the plot the user waits for, and a
-        dragged slider (an answer every ~0.1 s) re-posed it without a pause."""
+        it there (a viewer closed or re-pointed meanwhile is left alone) — once the session's gains
+        have rested for :data:`REPOSE_QUIET_S`, or :data:`REPOSE_MAX_WAIT_S` after the first change
+        not yet shown, the newest gains.  Each re-pose makes every open page render its 3D view
+        again (≈ 0.1 s of a software-WebGL page's main thread): at once, it held back the plot the
+        user waits for; while a slider is dragged (an answer every ~0.1 s), renders every 0.25 s
+        still held back the drag's last answers by up to 0.75 s (bench/browser.py)."""
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None or scene.recording != recording or algorithm not in self._params.get(sid, {}):
                 return False
             self._params[sid][algorithm] = dict(overrides)
-            state = self._repose.setdefault(sid, {"last": 0.0, "waiting": {}, "timer": None})
+            now = time.monotonic()
+            state = self._repose.setdefault(sid, {"first": None, "waiting": {}, "timer": None})
             state["waiting"][algorithm] = (dict(overrides), recording)
             if state["timer"] is not None:
-                return True  # the timer set re-poses it, with these gains
-            wait = max(REPOSE_AFTER_S, state["last"] + REPOSE_EVERY_S - time.monotonic())
-            state["timer"] = threading.Timer(wait, self._repose_waiting, (sid,))
-            state["timer"].daemon = True
-            state["timer"].start()
+                state["timer"].cancel()  # a newer change: wait for the gains to rest again
+            else:
+                state["first"] = now
+            wait = max(0.0, min(REPOSE_QUIET_S, state["first"] + REPOSE_MAX_WAIT_S - now))
+            timer = state["timer"] = threading.Timer(wait, lambda: self._repose_waiting(sid, timer))
+            timer.daemon = True
+            timer.start()
         return True
 
-    def _repose_waiting(self, sid: str) -> bool:
+    def _repose_waiting(self, sid: str, timer=None) -> bool:
         with self._guard:
             state = self._repose.get(sid)
-            if state is None:
-                return False
+            if state is None or (timer is not None and state["timer"] is not timer):
+                return False  # closed, or a timer cancelled as it fired: the newer one re-poses
             waiting, state["waiting"], state["timer"] = state["waiting"], {}, None
-            state["last"] = time.monotonic()
         ok = True
         for algorithm, (overrides, recording) in waiting.items():
             try:

@@ -9,6 +9,7 @@ root stays fixed (palm down), so what differs between the hands is their joint a
 
 from __future__ import annotations
 
+import secrets
 import threading
 
 import numpy as np
@@ -45,6 +46,10 @@ class HandScene:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()
         self.key = guard.register(self.port)  # the proxy sends it as guard.HEADER
+        # the browser's key to this scene's websocket through the service's proxy: the dashboard
+        # frames the viewer sandboxed (an opaque origin, its own process), so the socket carries no
+        # cookie and no Origin of ours — this key, given only to the dashboard, is its credential
+        self.socket_key = secrets.token_urlsafe(24)
         self.layout = "side_by_side"
         self.recording: str | None = None
         self.t_s = 0.0

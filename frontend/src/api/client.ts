@@ -189,11 +189,24 @@ function saveBlob(blob: Blob, filename: string): void {
   setTimeout(() => URL.revokeObjectURL(url), 10_000);
 }
 
-/** The viewer page's address (the token passed once; the service then sets a cookie). */
-export function viewerUrl(path: string): string {
+/** Where the 3D viewer is: its page and its websocket (path and key), as the service gives them. */
+export interface ViewerAddress {
+  url: string;
+  socket: string;
+}
+
+/** The viewer page's address.  The dashboard frames it sandboxed — an opaque origin in a process
+ * of its own, so viser's rendering never holds up this page's plots and sliders — and such a page
+ * sends no cookie: its websocket carries the key the service gave (viser's `websocket` parameter);
+ * the token (when the service has one) is passed for the page itself. */
+export function viewerUrl(v: ViewerAddress): string {
   const t = accessToken();
-  // viser at a fixed pixel ratio (≤ 1.5): its adaptive one re-sizes the canvas whenever the frame
-  // rate dips (software WebGL while playing), each resize costing more than the frames it saves
-  const dpr = `fixedDpr=${Math.min(window.devicePixelRatio || 1, 1.5)}`;
-  return t ? `${path}?${dpr}&token=${encodeURIComponent(t)}` : `${path}?${dpr}`;
+  const q = new URLSearchParams({
+    // viser at a fixed pixel ratio (≤ 1.5): its adaptive one re-sizes the canvas whenever the frame
+    // rate dips (software WebGL while playing), each resize costing more than the frames it saves
+    fixedDpr: String(Math.min(window.devicePixelRatio || 1, 1.5)),
+    websocket: `${window.location.protocol === "https:" ? "wss" : "ws"}://${window.location.host}${v.socket}`,
+  });
+  if (t) q.set("token", t);
+  return `${v.url}?${q.toString()}`;
 }

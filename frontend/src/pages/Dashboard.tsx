@@ -1,6 +1,6 @@
 import { memo, useCallback, useEffect, useMemo, useRef, useState } from "react";
 import {
-  api, download, downloadExport, errorText, followRun, viewerUrl,
+  api, download, downloadExport, errorText, followRun, viewerUrl, type ViewerAddress,
   type FilterInfo, type RunInfo, type Schemas, type SessionInfo, type Traces,
 } from "../api/client";
 import { GainPanel } from "../components/GainPanel";
@@ -65,7 +65,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   const [busy, setBusy] = useState<Partial<Record<Algorithm, boolean>>>({});
   const [tuneErr, setTuneErr] = useState<Partial<Record<Algorithm, string | null>>>({});
   const [t, setT] = useState(0);
-  const [viewer, setViewer] = useState<string | null>(null);
+  const [viewer, setViewer] = useState<ViewerAddress | null>(null);
   const [layout3d, setLayout3d] = useState<"side_by_side" | "overlay">("side_by_side");
   const [working, setWorking] = useState<RunInfo | null>(null);
   const [exportFormat, setExportFormat] = useState<ExportFormat>("csv");
@@ -160,7 +160,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
         },
       });
       if (error) return setError(errorText(error));
-      setViewer(data.url);
+      setViewer({ url: data.url, socket: data.socket });
       setT(0);
     })();
     // layout changes go through PATCH below, not a re-open
@@ -393,7 +393,8 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
                 <button type="button" className="fullscreen" data-testid="viewer-fullscreen" disabled={!viewer}
                         onClick={() => void viewerRef.current?.requestFullscreen()}>Fullscreen</button>
               </div>
-              {viewer && <iframe ref={viewerRef} title="3D hands" src={viewerUrl(viewer)} data-testid="viewer" allow="fullscreen" allowFullScreen />}
+              {viewer && <iframe ref={viewerRef} title="3D hands" src={viewerUrl(viewer)} data-testid="viewer"
+                sandbox="allow-scripts" allow="fullscreen" allowFullScreen />}
               <Timeline duration={duration} t={t} onTime={onTime} />
             </div>
             <TableII result={result} metrics={metrics} tunedFor={tunedNames} />

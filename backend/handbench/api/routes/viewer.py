@@ -2,11 +2,15 @@
 browser reaches its viser server (the page over HTTP, viser's websocket with its subprotocol), so
 one port serves everything and the access token guards it.  The proxy adds the scene's secret
 (``viewer.guard``), without which viser's own port refuses every request; the service's
-:class:`~handbench.api.security.Guard` has checked the websocket's Host and Origin before."""
+:class:`~handbench.api.security.Guard` has checked the websocket's Host and Origin before — except
+for a socket carrying a viewer key: the dashboard frames the viewer sandboxed (its own process and
+an opaque origin: its socket says ``Origin: null`` and sends no cookie), and the key it was given
+(:attr:`~handbench.viewer.scene.HandScene.socket_key`) is checked here instead."""
 
 from __future__ import annotations
 
 import asyncio
+import hmac
 from urllib.parse import quote
 
 import httpx
@@ -35,7 +39,8 @@ def _scene_or_404(request: Request, sid: str):
 
 
 def _state(sid: str, scene) -> ViewerState:
-    return ViewerState(session_id=sid, url=f"/viewer/{sid}/", recording=scene.recording, t_s=scene.t_s,
+    return ViewerState(session_id=sid, url=f"/viewer/{sid}/", socket=f"/viewer/{sid}?key={scene.socket_key}",
+                       recording=scene.recording, t_s=scene.t_s,
                        layout=scene.layout, hands=sorted(scene.sent_poses()))
 
 
@@ -95,9 +100,37 @@ async def viewer_page(request: Request, session_id: str, path: str) -> Response:
     url = httpx.URL(scheme="http", host="127.0.0.1", port=scene.port, path=quote("/" + path.lstrip("/"), safe="/"))
     async with httpx.AsyncClient(timeout=30, trust_env=False) as c:
         r = await c.get(url, headers={"accept-encoding": "identity", HEADER: scene.key})
-    return Response(content=r.content, status_code=r.status_code,
+    content = r.content
+    if r.status_code == 200 and r.headers.get("content-type", "").startswith("text/html"):
+        content = content.replace(b"<head>", b"<head>" + _SANDBOX_SHIM, 1)
+    return Response(content=content, status_code=r.status_code,
                     headers={"content-type": r.headers.get("content-type", "application/octet-stream"),
                              "cache-control": "no-store"})
+
+
+# viser's page starts its websocket in a module worker made from a blob: URL, which a sandboxed page
+# (an opaque origin: "blob:null/…") may not load as a module.  Its code is a classic script but for
+# the first statement, which revokes its own URL through import.meta: without that statement, the
+# code runs as a classic worker from a blob: URL, which a sandboxed page may load.
+_SANDBOX_SHIM = rb"""<script>(() => {
+  if (self.origin !== "null") return;
+  const W = window.Worker;
+  window.Worker = function (url, opts) {
+    if (opts && opts.type === "module" && String(url).startsWith("blob:")) {
+      const x = new XMLHttpRequest();
+      x.open("GET", String(url), false);
+      x.send();
+      const code = x.responseText.replace(/^URL\.revokeObjectURL\(import\.meta\.url\);?/, "");
+      if (!code.includes("import.meta")) {
+        URL.revokeObjectURL(String(url));
+        url = URL.createObjectURL(new Blob([code], { type: "text/javascript" }));
+        opts = Object.assign({}, opts, { type: "classic" });
+      }
+    }
+    return new W(url, opts);
+  };
+  window.Worker.prototype = W.prototype;
+})();</script>"""
 
 
 @router.websocket("/viewer/{session_id}")
@@ -106,10 +139,15 @@ async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
     import websockets
 
     app = websocket.app
-    if not _authorised(app, websocket):
+    scene = app.state.viewers.get(session_id)
+    key = websocket.query_params.get("key")
+    if key is not None:  # the sandboxed viewer's socket: the key is the credential (see HandScene)
+        if scene is None or not hmac.compare_digest(key.encode(), scene.socket_key.encode()):
+            await websocket.close(code=1008, reason="wrong viewer key")
+            return
+    elif not _authorised(app, websocket):
         await websocket.close(code=1008, reason="missing or wrong access token")
         return
-    scene = app.state.viewers.get(session_id)
     if scene is None:
         await websocket.close(code=1008, reason=f"the viewer of session {session_id} is not open")
         return
@@ -162,8 +200,6 @@ async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
 
 
 def _authorised(app, websocket: WebSocket) -> bool:
-    import hmac
-
     token = app.state.settings.access_token
     if not token:
         return True
