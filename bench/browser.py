@@ -53,7 +53,9 @@ INSTRUMENT = """() => {
   const hook = () => document.querySelectorAll('.plot').forEach((el) => {
     if (el.__hbHooked || !el.on) return;
     el.__hbHooked = true;
-    el.on('plotly_afterplot', () => w.__hb.draws.push([el.dataset.testid, performance.now()]));
+    const drawn = () => w.__hb.draws.push([el.dataset.testid, performance.now()]);
+    el.on('plotly_afterplot', drawn);
+    el.on('plotly_animated', drawn);  // a tune's new series: moved without a redraw (Plot.tsx)
   });
   hook(); setInterval(hook, 200);
   const tick = () => { w.__hb.frames++; requestAnimationFrame(tick); }; requestAnimationFrame(tick);

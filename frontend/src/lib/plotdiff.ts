@@ -1,7 +1,6 @@
 // Which redraw a new figure needs.  A live tune changes a filter's angle and error series and
-// nothing else; plotly's `restyle` of those `y` arrays costs about 60 % of a whole `react`
-// (measured in Chromium on the sample: 42 vs 69 ms under load), where most of the time is the
-// layout — axes, annotations, legend — that did not change.
+// nothing else: those `y` arrays alone are updated (components/Plot.tsx: a zero-length animation,
+// which redraws those traces and not the layout — axes, annotations, legend — that did not change).
 
 function sameArray(a: ArrayLike<unknown>, b: ArrayLike<unknown>): boolean {
   if (a === b) return true;
