@@ -4,6 +4,7 @@ declare module "plotly.js-cartesian-dist-min" {
   // the subset of plotly.js the dashboard calls
   const Plotly: {
     react(el: HTMLElement, data: object[], layout: object, config?: object): Promise<unknown>;
+    restyle(el: HTMLElement, update: object, traces?: number[]): Promise<unknown>;
     animate(el: HTMLElement, frame: { data: object[]; traces: number[] }, opts: object): Promise<unknown>;
     purge(el: HTMLElement): void;
   };

@@ -1,7 +1,7 @@
 import type PlotlyModule from "plotly.js-cartesian-dist-min";
 import { memo, useCallback, useEffect, useRef } from "react";
 import type { Figure } from "../lib/figures";
-import { redrawFor, snapshot } from "../lib/plotdiff";
+import { onFixedAxes, redrawFor, snapshot } from "../lib/plotdiff";
 
 // plotly loaded beside the app, not before it: the page renders and asks the service for its data
 // while plotly's chunk downloads and evaluates (≈ 1.5 MB of script: seconds on a loaded 2-core
@@ -62,14 +62,15 @@ export const Plot = memo(function Plot({ fig, testId, cursor, height = 320, defe
       const how = redrawFor(shown.current, { data: fig.data, layout });
       shown.current = snapshot({ data: fig.data, layout }); // as given: plotly edits what it is given
       if (how.kind === "none") return Promise.resolve(el);
-      // a tune's new series alone, the layout (with its explicit axis ranges) as drawn: their y
-      // moved by a zero-length animation without a redraw — plotly recomputes and redraws those
-      // traces only, not the axes, legend and annotations a restyle redraws (in Chromium on the
-      // sample: 13 ms against a restyle's 41 and a react's 69)
-      if (how.kind === "restyle") {
+      if (how.kind === "restyle" && onFixedAxes({ data: fig.data, layout }, how.traces)) {
+        // a tune's new series alone, on axes with ranges of their own: moved by a zero-length
+        // animation without a redraw — plotly recomputes and redraws those traces only, not the
+        // axes, legend and annotations a restyle redraws (Chromium, the sample: 13 ms vs 41 ms)
         return P.animate(el, { data: how.y.map((y) => ({ y })), traces: how.traces },
           { transition: { duration: 0 }, frame: { duration: 0, redraw: false }, mode: "immediate" }).then(() => el);
       }
+      // autoranged axes follow new values: a restyle of those y (the rest of the layout as drawn)
+      if (how.kind === "restyle") return P.restyle(el, { y: how.y }, how.traces);
       return P.react(el, fig.data, layout, CONFIG);
     };
     const draw = () => void loadPlotly().then((P) => live && redraw(P)).then((ok) => {

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { redrawFor, sameValue, snapshot } from "./plotdiff";
+import { onFixedAxes, redrawFor, sameValue, snapshot } from "./plotdiff";
 
 const layout = () => ({ xaxis: { title: { text: "time (s)" } }, yaxis: { range: [-10, 90], dtick: 20 }, shapes: [{ x0: 1, x1: 2 }] });
 const trace = (y: number[], color = "#1f77b4") => ({ type: "scatter", x: new Float64Array([0, 0.5, 1]), y: new Float32Array(y), line: { color } });
@@ -51,5 +51,21 @@ describe("snapshot", () => {
     expect((s.data[0] as { line: { color: string } }).line.color).toBe("#1f77b4");
     expect((s.data[0] as { y: Float32Array }).y).toBe(t.y);
     expect(redrawFor(s, { data: [trace([1, 2, 3])], layout: layout() }).kind).toBe("none");
+  });
+});
+
+describe("onFixedAxes", () => {
+  const fig = (yaxis2: object) => ({
+    data: [{ type: "scatter", y: [1] }, { type: "scatter", y: [2], yaxis: "y2" }, { type: "bar", y: [3] }],
+    layout: { xaxis: { range: [0, 10] }, yaxis: { range: [-5, 5] }, yaxis2: yaxis2 },
+  });
+  it("is true only when every y axis of the traces has a range of its own", () => {
+    expect(onFixedAxes(fig({ range: [0, 1] }), [0, 1])).toBe(true);
+    expect(onFixedAxes(fig({}), [0, 1])).toBe(false); // y2 autoranged: new values may move it
+    expect(onFixedAxes(fig({ range: [0, 1], autorange: true }), [1])).toBe(false);
+    expect(onFixedAxes(fig({}), [0])).toBe(true); // trace 0 is not on y2
+    expect(onFixedAxes(fig({ range: [0, 1] }), [2])).toBe(false); // a bar chart: redrawn, not moved
+    expect(onFixedAxes({ data: [{ y: [1] }], layout: { yaxis: { range: [0, 1] } } }, [0])).toBe(true); // x: from x alone
+    expect(onFixedAxes(fig({ range: [0, 1] }), [5])).toBe(false); // no such trace
   });
 });

@@ -1,6 +1,7 @@
 // Which redraw a new figure needs.  A live tune changes a filter's angle and error series and
-// nothing else: those `y` arrays alone are updated (components/Plot.tsx: a zero-length animation,
-// which redraws those traces and not the layout — axes, annotations, legend — that did not change).
+// nothing else: those `y` arrays alone are updated (components/Plot.tsx: on axes with ranges of
+// their own a zero-length animation, which redraws those traces and not the layout — axes,
+// annotations, legend — that did not change; else a restyle, which re-ranges autoranged axes).
 
 function sameArray(a: ArrayLike<unknown>, b: ArrayLike<unknown>): boolean {
   if (a === b) return true;
@@ -50,6 +51,23 @@ export function redrawFor(drawn: { data: object[]; layout: object } | null, next
     }
   }
   return traces.length ? { kind: "restyle", traces, y } : { kind: "none" };
+}
+
+/** Whether every y axis the given (scatter) traces are drawn on has a range of its own (not
+ *  autoranged): then new `y` values of theirs change no axis — an x axis' autorange depends on the
+ *  x values, which a y-only update keeps — and moving those traces alone is a whole redraw's
+ *  result.  A trace's y axis is its `yaxis` ("y", "y2", …: layout keys "yaxis", "yaxis2"). */
+export function onFixedAxes(fig: { data: object[]; layout: object }, traces: number[]): boolean {
+  const layout = fig.layout as Record<string, { range?: unknown; autorange?: unknown } | undefined>;
+  const fixed = (ref: unknown) => {
+    const id = typeof ref === "string" && ref.startsWith("y") ? ref.slice(1) : "";
+    const ax = layout[`yaxis${id === "1" ? "" : id}`];
+    return !!ax && Array.isArray(ax.range) && ax.range.length === 2 && ax.autorange !== true;
+  };
+  return traces.every((i) => {
+    const t = fig.data[i] as Record<string, unknown> | undefined;
+    return !!t && (t.type === undefined || t.type === "scatter") && fixed(t.yaxis);
+  });
 }
 
 /** A copy of a figure part that plotly's later edits of the objects it was given (autorange written
