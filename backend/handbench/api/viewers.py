@@ -69,10 +69,11 @@ class Viewers:
         """After a gain change on ``recording``: re-pose that algorithm's hand if the viewer shows
         it there (a viewer closed or re-pointed meanwhile is left alone) — once the session's gains
         have rested for :data:`REPOSE_QUIET_S`, or :data:`REPOSE_MAX_WAIT_S` after the first change
-        not yet shown, the newest gains.  Each re-pose makes every open page render its 3D view
-        again (≈ 0.1 s of a software-WebGL page's main thread): at once, it held back the plot the
-        user waits for; while a slider is dragged (an answer every ~0.1 s), renders every 0.25 s
-        still held back the drag's last answers by up to 0.75 s (bench/browser.py)."""
+        not yet shown, the newest gains.  Each re-pose makes every open 3D view render again
+        (≈ 0.1 s of software WebGL; the dashboard frames the view sandboxed, in a process of its
+        own, but on the same cores): at once, it held back the plot the user waits for; while a
+        slider is dragged (an answer every ~0.1 s), renders every 0.25 s still held back the
+        drag's last answers by up to 0.75 s (bench/browser.py)."""
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None or scene.recording != recording or algorithm not in self._params.get(sid, {}):
