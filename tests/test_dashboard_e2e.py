@@ -173,6 +173,9 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     frame.get_by_text("Connected").wait_for(timeout=60000)
     # framed sandboxed: an opaque origin (a process of its own, no reach into the dashboard)
     assert frame.locator("body").evaluate("() => self.origin") == "null"
+    # … where viser would reconnect a dropped socket only with the focus: the proxy's shim makes it
+    # retry while visible
+    assert frame.locator("body").evaluate("() => document.hasFocus()") is True
     page.screenshot(path=str(ARTIFACTS / "dashboard.png"), full_page=True)
 
     # move the β slider (keyboard, as a user would): trace and error follow (how fast is a

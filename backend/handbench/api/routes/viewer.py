@@ -108,12 +108,16 @@ async def viewer_page(request: Request, session_id: str, path: str) -> Response:
                              "cache-control": "no-store"})
 
 
-# viser's page starts its websocket in a module worker made from a blob: URL, which a sandboxed page
-# (an opaque origin: "blob:null/…") may not load as a module.  Its code is a classic script but for
-# the first statement, which revokes its own URL through import.meta: without that statement, the
-# code runs as a classic worker from a blob: URL, which a sandboxed page may load.
+# What the dashboard's sandboxed frame (an opaque origin) needs of viser's page:
+# - viser starts its websocket in a module worker made from a blob: URL, which such a page
+#   ("blob:null/…") may not load as a module.  Its code is a classic script but for the first
+#   statement, which revokes its own URL through import.meta: without it, the code runs as a classic
+#   worker from a blob: URL, which a sandboxed page may load;
+# - viser reconnects a dropped socket only while its document has the focus, which a framed page
+#   rarely has (the user's focus is on the dashboard): it retries while it is visible instead.
 _SANDBOX_SHIM = rb"""<script>(() => {
   if (self.origin !== "null") return;
+  document.hasFocus = () => document.visibilityState === "visible";
   const W = window.Worker;
   window.Worker = function (url, opts) {
     if (opts && opts.type === "module" && String(url).startsWith("blob:")) {
