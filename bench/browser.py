@@ -247,6 +247,8 @@ def main() -> None:
         ok = "met" if p95 <= TARGET_MS.get(filt, 250) else "NOT met"
         print(f"{filt:9} {gain:9} {first:7.0f} {statistics.median(lat):7.0f} {p95:7.0f} {max(lat):7.0f} "
               f"{TARGET_MS.get(filt, 250):5.0f} {ok:7} {task:9.0f} ms {d:8.0f} ms {net:8.0f}  {', '.join(others) or '-'}")
+    for filt, _, _, lat, *_ in rows:
+        print(f"{filt} moves (ms, in order): {' '.join(f'{x:.0f}' for x in lat)}")
     print("(ms; first = the first move after the service started; request = the retune call's median round trip "
           "in the page (resource timing); drag target ≤ 300 ms, longest task ≤ 50 ms)")
     print(f"machine load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
