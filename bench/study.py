@@ -178,18 +178,22 @@ def main() -> None:
         print(f"simulation: {sim_s:.1f} s (target ≤ {TARGET_SIMULATION_S:.0f} s: "
               f"{'met' if sim_s <= TARGET_SIMULATION_S else 'NOT met'}), {cpu_s() - c0:.1f} CPU s in all processes; "
               f"{load()}")
-        t0, c0 = time.perf_counter(), cpu_s()
-        ex = LocalExecutor(args.workers)
-        try:
-            result = run_study(paths, filters=FILTERS, executor=ex)
-        finally:
-            ex.close()
-        ev_s = time.perf_counter() - t0
-        assert not result["excluded"], result["excluded"]
-        print(f"evaluation: {ev_s:.1f} s (target ≤ {TARGET_EVALUATION_S:.0f} s: "
-              f"{'met' if ev_s <= TARGET_EVALUATION_S else 'NOT met'}), {cpu_s() - c0:.1f} CPU s in all processes; "
-              f"{len(result['subjects'])} subjects, {len(FILTERS)} algorithms; {load()}")
-        if not args.no_steps:
+        result = None
+        if args.subjects < 3:  # the study's statistics need three; the per-step tables do not
+            print(f"evaluation of the study: skipped (a study needs ≥ 3 subjects, {args.subjects} simulated)")
+        else:
+            t0, c0 = time.perf_counter(), cpu_s()
+            ex = LocalExecutor(args.workers)
+            try:
+                result = run_study(paths, filters=FILTERS, executor=ex)
+            finally:
+                ex.close()
+            ev_s = time.perf_counter() - t0
+            assert not result["excluded"], result["excluded"]
+            print(f"evaluation: {ev_s:.1f} s (target ≤ {TARGET_EVALUATION_S:.0f} s: "
+                  f"{'met' if ev_s <= TARGET_EVALUATION_S else 'NOT met'}), {cpu_s() - c0:.1f} CPU s in all processes; "
+                  f"{len(result['subjects'])} subjects, {len(FILTERS)} algorithms; {load()}")
+        if not args.no_steps and result is not None:
             import numpy as np
 
             from handbench.metrics.table_ii import TABLE_II_FIELDS
@@ -201,6 +205,7 @@ def main() -> None:
             st("one-way statistics of every Table II metric", study_statistics, tables, list(FILTERS))
             st("two-way ANOVAs", study_two_way, result["per_subject"], list(FILTERS))
             st.show("the study statistics alone")
+        if not args.no_steps:
             with tempfile.TemporaryDirectory() as one:
                 simulation_steps(Path(one), args.seed)
             evaluation_steps(paths[0])

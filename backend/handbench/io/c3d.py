@@ -1,9 +1,13 @@
-"""Read C3D marker data safely: ezc3d parses in a separate process with a timeout.
+"""Read C3D marker data safely, write markers as C3D.
 
-ezc3d (MIT) can crash the interpreter on a malformed file (REFERENCES), so the parse runs in a
-child Python process; a crash, a hang past ``timeout_s`` or a parse error becomes a
-``ValueError`` naming the file.  Points come back in metres, ``(n_frames, n_markers, 3)``, NaN
-where a marker was not seen; labels lose any ``Subject:`` prefix.
+The points are read in this process by :mod:`handbench.io.c3d_binary` (numpy: a hostile file
+cannot crash the interpreter, and costs no more memory than its size).  What that reader leaves
+to ezc3d (MIT) — a file whose header and parameters disagree about a frame's layout, one
+preceded by zero bytes — and the analog channels (:func:`read_c3d_analogs`) are parsed by ezc3d
+in a child Python process, since ezc3d can crash the interpreter on a malformed file
+(REFERENCES); a crash, a hang past ``timeout_s`` or a parse error becomes a ``ValueError``.
+Points come back in metres, ``(n_frames, n_markers, 3)``, NaN where a marker was not seen;
+labels lose any ``Subject:`` prefix.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from handbench.io.c3d_binary import Unsupported, read_points, write_points
 
 __all__ = ["AnalogData", "MarkerData", "read_c3d", "read_c3d_analogs", "read_c3d_many", "write_c3d"]
 
@@ -99,11 +105,9 @@ def read_c3d(path: str | Path, *, timeout_s: float = 60.0) -> MarkerData:
 
 
 def read_c3d_many(paths, *, timeout_s: float = 60.0) -> list[MarkerData | ValueError]:
-    """Read several C3D files, each in its own child process, all at once (ezc3d's Python layer
-    takes ~2 s for a 6 MB file).  Returns, per path, the data or the ``ValueError`` describing why
-    it could not be read (its message names no path: the caller knows which file it gave).  The
-    children send their arrays back through a pipe: nothing is written to disk, so a parent killed
-    mid-parse leaves no temporary files behind."""
+    """Read several C3D files.  Returns, per path, the data or the ``ValueError`` describing why
+    it could not be read (its message names no path: the caller knows which file it gave).  Files
+    the numpy reader leaves to ezc3d are parsed each in its own child process, all at once."""
     paths = [Path(p) for p in paths]
     results: list[MarkerData | ValueError | None] = [None] * len(paths)
     procs = {}
@@ -111,30 +115,54 @@ def read_c3d_many(paths, *, timeout_s: float = 60.0) -> list[MarkerData | ValueE
         if not path.is_file():
             results[i] = ValueError("no such file")
             continue
-        procs[i] = subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path)],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    for i, proc in procs.items():
         try:
-            out, err = proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            results[i] = ValueError(f"C3D parsing took longer than {timeout_s:.0f} s")
+            raw = read_points(path)
+        except Unsupported:
+            procs[i] = _spawn_ezc3d(path)
             continue
-        if proc.returncode != 0 or not out:
-            msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
-            if proc.returncode < 0:
-                msg = f"the parser crashed (signal {-proc.returncode})"
-            results[i] = ValueError(f"not a readable C3D file ({msg})")
-            continue
-        try:
-            results[i] = _decode(out)
         except ValueError as e:
             results[i] = e
+            continue
+        except OSError as e:
+            results[i] = ValueError(f"the file cannot be read ({e.strerror or type(e).__name__})")
+            continue
+        try:
+            results[i] = _marker_data(raw.labels, raw.rate_hz, raw.units, raw.points, raw.first_frame)
+        except ValueError as e:
+            results[i] = e
+    for i, proc in procs.items():
+        results[i] = _ezc3d_answer(proc, timeout_s)
     return results  # type: ignore[return-value]
 
 
+def _spawn_ezc3d(path: Path) -> subprocess.Popen:
+    """ezc3d's parse of ``path`` started in a child process (:mod:`handbench.io._c3d_worker`); it
+    sends its arrays back through a pipe: nothing is written to disk, so a parent killed mid-parse
+    leaves no temporary files behind."""
+    return subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _ezc3d_answer(proc: subprocess.Popen, timeout_s: float) -> MarkerData | ValueError:
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        return ValueError(f"C3D parsing took longer than {timeout_s:.0f} s")
+    if proc.returncode != 0 or not out:
+        msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
+        if proc.returncode < 0:
+            msg = f"the parser crashed (signal {-proc.returncode})"
+        return ValueError(f"not a readable C3D file ({msg})")
+    try:
+        return _decode(out)
+    except ValueError as e:
+        return e
+
+
 def _decode(raw: bytes) -> MarkerData:
+    """The child's answer (ezc3d's parse) as :class:`MarkerData`."""
     import io
 
     try:
@@ -146,36 +174,30 @@ def _decode(raw: bytes) -> MarkerData:
     if meta["header_frames"] != pts.shape[0]:
         raise ValueError(f"truncated C3D file: the header announces {meta['header_frames']} frames, "
                          f"the file holds {pts.shape[0]}")
-    rate = meta["rate"]
+    return _marker_data(meta["labels"], meta["rate"], meta["units"], pts, int(meta["first_frame"]))
+
+
+def _marker_data(labels, rate, units, pts: np.ndarray, first_frame: int) -> MarkerData:
+    """The checks both readers' answers pass: a sampling rate, at least two frames of 3-D points,
+    finite coordinates, one label per marker, a known unit (POINT:UNITS; none: mm)."""
     if not (isinstance(rate, (int, float)) and math.isfinite(rate) and 0 < rate <= 100_000):
         raise ValueError(f"POINT:RATE {rate!r} is not a sampling rate")
     if pts.ndim != 3 or pts.shape[0] < 2 or pts.shape[2] != 3:
         raise ValueError(f"fewer than two frames of 3-D points (shape {pts.shape})")
     if np.isinf(pts).any():
         raise ValueError("marker coordinates are infinite")
-    labels = tuple(str(lbl).split(":")[-1].strip() for lbl in meta["labels"])
+    labels = tuple(str(lbl).split(":")[-1].strip() for lbl in labels)
     if len(labels) != pts.shape[1]:
         raise ValueError(f"POINT:LABELS names {len(labels)} markers, the data hold {pts.shape[1]}")
-    unit = str(meta["units"]).strip().lower() or "mm"
+    unit = str(units).strip().lower() or "mm"
     if unit not in _UNIT_TO_M:
-        raise ValueError(f"unknown POINT:UNITS {str(meta['units'])[:20]!r}")
-    return MarkerData(labels=labels, rate_hz=float(rate), points_m=pts * _UNIT_TO_M[unit],
-                      first_frame=int(meta["first_frame"]))
+        raise ValueError(f"unknown POINT:UNITS {str(units)[:20]!r}")
+    pts *= _UNIT_TO_M[unit]  # the arrays are this reader's own
+    return MarkerData(labels=labels, rate_hz=float(rate), points_m=pts, first_frame=first_frame)
 
 
 def write_c3d(path: str | Path, labels: list[str], points_m: np.ndarray, rate_hz: float) -> None:
-    """Write markers ``(n_frames, n_markers, 3)`` in metres (NaN = not seen) as a real C3D file (mm)."""
-    import ezc3d
-
-    pts = np.asarray(points_m, dtype=np.float64)
-    c = ezc3d.c3d()
-    c["parameters"]["POINT"]["RATE"]["value"] = [float(rate_hz)]
-    c["parameters"]["POINT"]["LABELS"]["value"] = list(labels)
-    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
-    data = np.ones((4, pts.shape[1], pts.shape[0]))
-    data[:3] = np.transpose(pts * 1000.0, (2, 1, 0))
-    c["data"]["points"] = data
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".partial.c3d")  # ezc3d wants the .c3d suffix
-    c.write(str(tmp))
-    tmp.replace(path)
+    """Write markers ``(n_frames, n_markers, 3)`` in metres (NaN = not seen) as a C3D file in mm
+    (:func:`handbench.io.c3d_binary.write_points`: Intel, float, residual −1 for a point not seen),
+    written to a temporary name and renamed."""
+    write_points(path, list(labels), np.asarray(points_m, dtype=np.float64) * 1000.0, float(rate_hz))
