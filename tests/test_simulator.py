@@ -179,3 +179,29 @@ def test_rotation_vectors_are_scipys_bits():
     out = np.empty((q.shape[0], 3))
     _rotvec_rows(q, out)
     np.testing.assert_array_equal(out, Rotation.from_quat(q, scalar_first=True).as_rotvec())
+
+
+def test_the_committed_sample_session_is_what_the_simulator_writes(tmp_path):
+    """``sample_data/simulated/S01`` (seed 0, subject 0, short protocol; its C3D written by ezc3d,
+    its Parquet with other settings) simulated again: every table, every marker and every truth
+    array the same — the writers changed (numpy C3D, delta-encoded Parquet), the data did not."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from handbench.io.c3d import read_c3d
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / "simulated" / "S01"
+    root = write_subject(tmp_path, 0, 0, "short")
+    names = sorted(p.relative_to(sample) for p in sample.rglob("*") if p.is_file() and p.name != "calibration.json")
+    assert names == sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
+    for name in names:
+        old, new = sample / name, root / name
+        if name.suffix == ".parquet":
+            pd.testing.assert_frame_equal(pd.read_parquet(new), pd.read_parquet(old), check_exact=True)
+        elif name.suffix == ".c3d":
+            a, b = read_c3d(new), read_c3d(old)
+            assert (a.labels, a.rate_hz, a.first_frame) == (b.labels, b.rate_hz, b.first_frame)
+            assert np.array_equal(a.points_m, b.points_m, equal_nan=True) and np.isnan(a.points_m).any()
+        else:  # the manifest and the truth files: the same bytes
+            assert new.read_bytes() == old.read_bytes(), name

@@ -38,7 +38,6 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
 from handbench.kinematics.quaternion import quat_mul, quat_rotate
@@ -242,6 +241,8 @@ def effect_rng(seed: int, index: int, effect: str) -> np.random.Generator:
 
 def _ou(rng: np.random.Generator, n: int, shape: tuple[int, ...], dt: float, tau: float) -> np.ndarray:
     """A stationary unit-variance first-order Gauss-Markov process, ``(n, *shape)``."""
+    from scipy.signal import lfilter  # here: scipy.signal takes ~1 s to import, and an ideal profile needs none
+
     a = math.exp(-dt / tau)
     w = rng.standard_normal((n,) + shape)
     zi = (a * rng.standard_normal(shape))[None]
