@@ -508,8 +508,9 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
     if isinstance(placed, str):
         issues.append(SessionIssue(gfile, "t_s", placed))
         return None
-    table = df.to_numpy(dtype=np.float64, na_value=np.nan)[placed.rows]  # one conversion, rows in time order
+    table = _float_columns(df, placed.rows)  # rows in time order, one column after another in memory
     colidx = {c: i for i, c in enumerate(df.columns)}
+    int16 = {c for c in df.columns if str(df[c].dtype) in _INT16_DTYPES}  # integers within ±32768 by their type
     index = placed.index
     # acc/mag lie on every k-th grid instant; which ones (the phase) the rows say: the first
     # sensor's accelerometer decides, and the grid starts at one of its instants
@@ -550,9 +551,10 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
             if q == "m" and s not in mags:
                 continue
             name = {"g": "gyr", "a": "acc", "m": "mag"}[q]
-            raw = table[:, [colidx[f"{s}_{q}{a}"] for a in "xyz"]]
+            names3 = [f"{s}_{q}{a}" for a in "xyz"]
+            raw = table[:, [colidx[c] for c in names3]]
             if q != "g":  # values between the acc/mag instants: a few are a logger's glitch, many a wrong rate
-                stray = np.any(np.isfinite(raw), axis=1) & ~on_acc
+                stray = _rows_any_finite(raw) & ~on_acc
                 n_stray = int(np.count_nonzero(stray))
                 if n_stray > max(1.0, 0.01 * np.count_nonzero(on_acc)):
                     issues.append(SessionIssue(gfile, f"{s}_{q}*", f"{name} values on rows between the {ar} Hz "
@@ -561,15 +563,17 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
                     continue
                 report.stray_acc_rows += n_stray
             vals = raw if q == "g" else raw[on_acc]
-            fin = vals[np.all(np.isfinite(vals), axis=1)]
-            if counts and (np.any(fin != np.round(fin)) or np.any(np.abs(fin) > 32768)):
+            if counts and not int16.issuperset(names3) and _not_counts(vals[_rows_all_finite(vals)]):
                 issues.append(SessionIssue(gfile, f"{s}_{q}*", f"unit mismatch: {name} declared as int16 counts "
                                                                 f"but holds non-integer or out-of-range values"))
                 continue
             if q == "g":
-                grid = np.full((n, 3), np.nan)
-                grid[index] = vals * fac
-                ok = np.all(np.isfinite(grid), axis=1)
+                if index.size == n:  # a row on every instant (``index`` is then 0 … n-1)
+                    grid = vals * fac
+                else:
+                    grid = np.full((n, 3), np.nan)
+                    grid[index] = vals * fac
+                ok = _rows_all_finite(grid)
                 if ok.sum() < 2:
                     issues.append(SessionIssue(gfile, f"{s}_g*", "the gyroscope has fewer than two samples"))
                     continue
@@ -590,7 +594,7 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
             else:
                 out = acc if q == "a" else mag
                 out[si, acc_index] = vals * fac
-                partial = ~np.all(np.isfinite(out[si]), axis=1)
+                partial = ~_rows_all_finite(out[si])
                 out[si, partial] = np.nan  # a vector with an axis missing is missing
                 missing = int(np.count_nonzero(partial))
                 (report.acc_missing if q == "a" else report.mag_missing)[s] = missing
@@ -612,6 +616,36 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
     return GloveData(sensors=tuple(sensors), t_s=t, gyr_rad_s=gyr, acc_m_s2=acc, mag_uT=mag, has_mag=has,
                      gyr_rate_hz=float(gr), acc_rate_hz=float(ar), stream=report,
                      gyr_bridged=bridged if bridged.any() else None)
+
+
+#: column types whose values are int16 counts by construction (the unit check has nothing to find)
+_INT16_DTYPES = {"int8", "int16", "uint8", "Int8", "Int16", "UInt8"}
+
+
+def _float_columns(df, rows: np.ndarray) -> np.ndarray:
+    """``df.to_numpy(float64, na_value=NaN)[rows]``, in Fortran order: each column's values
+    contiguous, as the per-sensor reads below take them (three columns at a time)."""
+    identity = rows.size == len(df) and bool(np.all(rows[1:] > rows[:-1])) and (rows.size == 0 or rows[0] == 0)
+    out = np.empty((rows.size, df.shape[1]), order="F")
+    for i, c in enumerate(df.columns):
+        col = df[c].to_numpy(dtype=np.float64, na_value=np.nan)
+        out[:, i] = col if identity else col[rows]
+    return out
+
+
+def _rows_all_finite(x: np.ndarray) -> np.ndarray:
+    """``np.all(np.isfinite(x), axis=1)`` of an (n, 3) array, column by column (a reduction over
+    a length-3 axis is several times slower)."""
+    return np.isfinite(x[:, 0]) & np.isfinite(x[:, 1]) & np.isfinite(x[:, 2])
+
+
+def _rows_any_finite(x: np.ndarray) -> np.ndarray:
+    return np.isfinite(x[:, 0]) | np.isfinite(x[:, 1]) | np.isfinite(x[:, 2])
+
+
+def _not_counts(v: np.ndarray) -> bool:
+    """Whether finite values are not int16 counts (not integers, or beyond ±32768)."""
+    return bool(np.any(v != np.round(v)) or np.any(np.abs(v) > 32768))
 
 
 def _not_numeric(col) -> str:

@@ -67,15 +67,24 @@ def estimate_offset(imu: np.ndarray, t_imu: np.ndarray, optical: np.ndarray, rat
     the optical grid; the lag maximising the summed correlation of the DoFs' rates — within
     ``max_lag_s`` of the glove's start, or of ``around_s`` when given — is refined to a fraction of
     a frame by a parabola through the peak."""
-    offset, corr, _ = _peak(imu, t_imu, optical, rate_hz, max_lag_s=max_lag_s, around_s=around_s)
+    offset, corr, _ = _peak(_imu_rates(imu, t_imu, rate_hz), optical, rate_hz, max_lag_s=max_lag_s,
+                            around_s=around_s)
     return offset, corr
 
 
-def _peak(imu, t_imu, optical, rate_hz, *, max_lag_s, around_s):
-    """``(offset, correlation, sharpness)`` of the best lag (see :func:`estimate_offset`)."""
+def _imu_rates(imu, t_imu, rate_hz) -> tuple[np.ndarray, np.ndarray]:
+    """``(grid, rates)``: the IMU angles resampled on the optical rate's grid from the glove's
+    start, and their :func:`_rates` — the same for every window a clock is searched in."""
     dt = 1.0 / rate_hz
     grid = np.arange(t_imu[0], t_imu[-1], dt)
-    a = _rates(np.column_stack([np.interp(grid, t_imu, imu[:, j]) for j in range(imu.shape[1])]))
+    return grid, _rates(np.column_stack([np.interp(grid, t_imu, imu[:, j]) for j in range(imu.shape[1])]))
+
+
+def _peak(imu_rates, optical, rate_hz, *, max_lag_s, around_s):
+    """``(offset, correlation, sharpness)`` of the best lag (see :func:`estimate_offset`);
+    ``imu_rates`` from :func:`_imu_rates`."""
+    dt = 1.0 / rate_hz
+    grid, a = imu_rates
     b = _rates(optical)
     c = np.zeros(len(a) + len(b) - 1)
     for j in range(a.shape[1]):
@@ -119,12 +128,13 @@ def synchronise(imu: np.ndarray, t_imu: np.ndarray, optical: np.ndarray, rate_hz
     is then estimated on the drift-corrected optical time base."""
     n = optical.shape[0]
     note = ""
+    imu_rates = _imu_rates(imu, t_imu, rate_hz)
     if drift is None:
-        drift, note = _drift(imu, t_imu, optical, rate_hz, max_lag_s=max_lag_s)
+        drift, note = _drift(imu_rates, optical, rate_hz, max_lag_s=max_lag_s)
     t_v = np.arange(n) / (rate_hz * (1.0 + drift))
     grid = np.arange(n) / rate_hz
     resampled = np.column_stack([np.interp(grid, t_v, optical[:, j]) for j in range(optical.shape[1])])
-    offset, corr, sharp = _peak(imu, t_imu, resampled, rate_hz, max_lag_s=max_lag_s, around_s=None)
+    offset, corr, sharp = _peak(imu_rates, resampled, rate_hz, max_lag_s=max_lag_s, around_s=None)
     if not corr >= MIN_CORRELATION:
         raise ValueError(f"{what}: the VICON and glove joint angles do not move together at any lag within "
                          f"±{max_lag_s:g} s (peak correlation {corr:.2f}); give its offset as vicon_sync in "
@@ -132,8 +142,9 @@ def synchronise(imu: np.ndarray, t_imu: np.ndarray, optical: np.ndarray, rate_hz
     return Sync(offset_s=offset, drift=float(drift), correlation=corr, sharpness=sharp, note=note)
 
 
-def _drift(imu, t_imu, optical, rate_hz, *, max_lag_s) -> tuple[float, str]:
-    """The drift from window lags (see :func:`synchronise`) and a note when it is refused."""
+def _drift(imu_rates, optical, rate_hz, *, max_lag_s) -> tuple[float, str]:
+    """The drift from window lags (see :func:`synchronise`) and a note when it is refused;
+    ``imu_rates`` from :func:`_imu_rates`."""
     n = optical.shape[0]
     w = int(min(DRIFT_WINDOW_S * rate_hz, n // 4))
     starts = np.arange(0, n - w + 1, w)
@@ -141,15 +152,15 @@ def _drift(imu, t_imu, optical, rate_hz, *, max_lag_s) -> tuple[float, str]:
     for j0 in starts:
         t0 = j0 / rate_hz
         if not tau:
-            g, c = estimate_offset(imu, t_imu, optical[j0:j0 + w], rate_hz, max_lag_s=max_lag_s)
+            g, c, _ = _peak(imu_rates, optical[j0:j0 + w], rate_hz, max_lag_s=max_lag_s, around_s=None)
         else:
             if len(tau) >= 2:
                 slope, icpt = np.polyfit(tau, glove_t, 1, w=weight)
                 guess = icpt + slope * t0
             else:
                 guess = glove_t[0] + (t0 - tau[0])
-            g, c = estimate_offset(imu, t_imu, optical[j0:j0 + w], rate_hz, around_s=guess,
-                                   max_lag_s=max(0.25, MAX_DRIFT * (t0 - tau[0])))
+            g, c, _ = _peak(imu_rates, optical[j0:j0 + w], rate_hz, around_s=guess,
+                            max_lag_s=max(0.25, MAX_DRIFT * (t0 - tau[0])))
         if c > 0:
             tau.append(t0)
             glove_t.append(g)
