@@ -100,9 +100,30 @@ class DaskExecutor:
             self.client.close()
 
 
+def _keep_freed_memory() -> bool:
+    """glibc's malloc told to keep what a worker frees for its next arrays: blocks up to 32 MiB
+    from the heap rather than fresh mappings, and freed heap kept up to 1 GiB rather than handed
+    back.  A worker allocates and frees arrays of 10–100 MB over and over; by default each new
+    mapping's pages are faulted in and zeroed again: 0.7–0.9 CPU s (sys time) of a simulated
+    full-protocol subject's 5.9, 0.7 of an evaluated one's 8 — 0.35–0.55 and 0.35–0.45 with this
+    (measured here, best of three).  A worker lives for one batch.  False where the C library is
+    not glibc (nothing changed)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(mallopt(m_mmap_threshold, 32 << 20)) and bool(mallopt(m_trim_threshold, 1 << 30))
+
+
 def _die_with(parent_pid: int) -> None:
     """A worker's first act: exit as soon as the process that made it is gone (a service killed
-    with SIGKILL cannot shut its pool down; its workers, 300–450 MB each, would live on)."""
+    with SIGKILL cannot shut its pool down; its workers, 300–450 MB each, would live on); then
+    :func:`_keep_freed_memory`."""
     import threading
     import time
 
@@ -114,6 +135,7 @@ def _die_with(parent_pid: int) -> None:
     if os.getppid() != parent_pid:
         os._exit(1)
     threading.Thread(target=watch, daemon=True, name="handbench-parent-watch").start()
+    _keep_freed_memory()
 
 
 def _gather(futures: dict, done: Iterable, n: int, progress) -> list:

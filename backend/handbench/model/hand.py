@@ -144,13 +144,11 @@ class HandModel:
         """Marker positions (m) in the hand frame, ``(..., 40, 3)``; markers sit on their sensor."""
         qs, ps = self.forward_kinematics(angles_rad)
         q_sen, p_sen = self._sensor_poses(qs, ps, mount)  # the segments' poses once, for both
-        ms = np.asarray(self.marker_sensor)
-        on_sensor = ms >= 0
         out = np.empty(q_sen.shape[:-2] + (len(self.marker_names), 3))
-        idx = ms[on_sensor]
-        out[..., on_sensor, :] = p_sen[..., idx, :] + quat_rotate(q_sen[..., idx, :], self.marker_position_m[on_sensor])
-        seg = np.asarray(self.marker_segment)[~on_sensor]
-        out[..., ~on_sensor, :] = ps[..., seg, :] + quat_rotate(qs[..., seg, :], self.marker_position_m[~on_sensor])
+        for k, s in enumerate(self.marker_sensor):  # marker by marker: no gathered copies of the poses
+            q, p = (q_sen[..., s, :], p_sen[..., s, :]) if s >= 0 else \
+                (qs[..., self.marker_segment[k], :], ps[..., self.marker_segment[k], :])
+            np.add(p, quat_rotate(q, self.marker_position_m[k]), out=out[..., k, :])
         return out
 
 
