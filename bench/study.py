@@ -19,6 +19,15 @@ Prints, in one sitting:
 
 There is no outside peer for a whole study; the targets are the issue's, and the step-by-step
 figures show where the time goes (their sum is one subject's share of the parallel run's work).
+``--subjects 1`` or 2 skips the study's evaluation (its statistics need three subjects) and
+prints the step-by-step tables only.
+
+Measured here (2 cores): simulation 46.8 s (load 2.2; 83 CPU s in all processes) → 25.3 s
+(load 1.1; 49.0 CPU s), evaluation 71.9 s (load 2.4; 133 CPU s) → 38.0 s (load 1.9; 71.4 CPU s)
+— numpy's C3D reader and writer instead of ezc3d, delta-encoded Parquet, the glove tables
+converted column by column, the synchronisation's IMU rates once per recording, workers that
+import less and reuse freed memory.  One subject, CPU s: simulated 10.35 → 5.6, evaluated
+13.8 → 6.9 (README, "Speed, measured").
 """
 from __future__ import annotations
 
@@ -46,7 +55,7 @@ def cpu_s() -> float:
 
 
 class Steps:
-    """Wall and CPU seconds (this process and its finished children: the C3D parsers) of named
+    """Wall and CPU seconds (this process and its finished children, e.g. an ezc3d parser) of named
     steps, in order."""
 
     def __init__(self):
@@ -117,7 +126,7 @@ def evaluation_steps(root: Path) -> None:
     from handbench.pipeline import Evaluator
 
     st = Steps()
-    session = st("read the session (glove tables, C3D in child processes)", load_session, root)
+    session = st("read the session (glove tables, C3D markers)", load_session, root)
     st("fit the calibration", session_calibration, session, refit=True)
     ev = Evaluator(root)  # reads the session again and the calibration just stored (not timed)
     needed = [r.id for r in ev.session.recordings
