@@ -112,25 +112,25 @@ def _text(raw: bytes) -> str:
     return s.rstrip(" ")
 
 
-def _parameters(buf: bytes, start: int, num: _Numbers) -> dict[str, dict[str, object]]:
-    """``{GROUP: {PARAMETER: value}}`` of the parameter section that begins at byte ``start`` of
-    ``buf`` (the whole file).  Values: a list of str (char), a numpy array (byte, int16, float32),
-    flattened.  Records are followed by their offsets; each must lie inside the file."""
+def _parameters(buf: bytes, num: _Numbers, end: str = "the end of the file") -> dict[str, dict[str, object]]:
+    """``{GROUP: {PARAMETER: value}}`` of the parameter section ``buf`` (from its 4-byte header
+    on; ``end`` says what cut it).  Values: a list of str (char), a numpy array (byte, int16,
+    float32), flattened.  Records are followed by their offsets; each must lie inside ``buf``."""
     size = len(buf)
     groups: dict[int, str] = {}
     params: dict[int, dict[str, object]] = {}
-    pos = start + 4
+    pos = 4
     while pos < size:
         n_chars = num.int8(buf, pos)[0]
         if n_chars == 0:
             break
         if pos + 2 > size:
-            raise _bad("the parameter section runs past the end of the file")
+            raise _bad(f"the parameter section runs past {end}")
         gid = int(num.int8(buf, pos + 1)[0])
         n = abs(int(n_chars))
         name_at = pos + 2
         if name_at + n + 2 > size:
-            raise _bad("the parameter section runs past the end of the file")
+            raise _bad(f"the parameter section runs past {end}")
         name = buf[name_at:name_at + n].decode("latin-1").upper()
         off_at = name_at + n
         offset = num.uint16(buf, off_at)
@@ -140,7 +140,7 @@ def _parameters(buf: bytes, start: int, num: _Numbers) -> dict[str, dict[str, ob
         elif gid > 0:
             at = off_at + 2
             if at + 2 > size:
-                raise _bad(f"{where} runs past the end of the file")
+                raise _bad(f"{where} runs past {end}")
             kind = int(num.int8(buf, at)[0])
             n_dims = buf[at + 1]
             if kind not in (-1, 1, 2, 4):
@@ -148,12 +148,12 @@ def _parameters(buf: bytes, start: int, num: _Numbers) -> dict[str, dict[str, ob
             if n_dims > 7:
                 raise _bad(f"{where} has {n_dims} dimensions (at most 7)")
             if at + 2 + n_dims > size:
-                raise _bad(f"{where} runs past the end of the file")
+                raise _bad(f"{where} runs past {end}")
             dims = list(buf[at + 2:at + 2 + n_dims])
             count = math.prod(dims) if dims else 1
             data_at = at + 2 + n_dims
             if data_at + count * abs(kind) > size:
-                raise _bad(f"{where} holds {count} values, past the end of the file")
+                raise _bad(f"{where} holds {count} values, past {end}")
             if kind == -1:
                 raw = buf[data_at:data_at + count]
                 # char: the first dimension is the strings' length, the others count them
@@ -169,10 +169,7 @@ def _parameters(buf: bytes, start: int, num: _Numbers) -> dict[str, dict[str, ob
             params.setdefault(gid, {})[name] = value
         if offset == 0:
             break
-        nxt = off_at + offset
-        if nxt <= pos:  # cannot happen with an unsigned offset; kept as the loop's guarantee
-            break
-        pos = nxt
+        pos = off_at + offset  # past this record's name: the loop always moves on
     return {groups[g]: p for g, p in params.items() if g in groups}
 
 
@@ -220,9 +217,9 @@ def read_points(path: str | Path) -> C3DPoints:
         if head[0] == 0 or pstart + 4 > size:
             raise _bad(f"the header points to parameter block {head[0]}, outside the file")
         f.seek(pstart)
-        # the parameter section is read whole (it is at most 255 blocks long by its own count, but
-        # records may run on; they are followed until the end of the file at most)
-        pbuf = f.read(min(size - pstart, 255 * BLOCK + 65536))
+        # the parameter section whole: at most 255 blocks (its block count is one byte)
+        pbuf = f.read(min(size - pstart, 255 * BLOCK))
+    end = "the end of the file" if size - pstart <= 255 * BLOCK else "the parameter section's 255 blocks"
     processor = pbuf[3]
     if processor not in _PROCESSOR_NAMES:
         raise _bad(f"the parameter section names processor type {processor}; 84 (Intel), 85 (DEC) "
@@ -237,7 +234,7 @@ def read_points(path: str | Path) -> C3DPoints:
     data_block = num.uint16(head, 16)
     rate_header = float(num.float32(head, 20)[0])
 
-    params = _parameters(pbuf, 0, num)
+    params = _parameters(pbuf, num, end)
     point = params.get("POINT", {})
     analog = params.get("ANALOG", {})
     used = _scalar(point, "USED")
