@@ -59,19 +59,7 @@ def read_c3d_analogs(path: str | Path, *, timeout_s: float = 60.0) -> AnalogData
     path = Path(path)
     if not path.is_file():
         raise ValueError("no such file")
-    proc = subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", "--analogs", str(path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        out, err = proc.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        raise ValueError(f"C3D parsing took longer than {timeout_s:.0f} s") from None
-    if proc.returncode != 0 or not out:
-        msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
-        if proc.returncode < 0:
-            msg = f"the parser crashed (signal {-proc.returncode})"
-        raise ValueError(f"not a readable C3D file ({msg})")
+    out = _child_output(_spawn_ezc3d(path, "--analogs"), timeout_s)
     import io
 
     try:
@@ -135,28 +123,34 @@ def read_c3d_many(paths, *, timeout_s: float = 60.0) -> list[MarkerData | ValueE
     return results  # type: ignore[return-value]
 
 
-def _spawn_ezc3d(path: Path) -> subprocess.Popen:
+def _spawn_ezc3d(path: Path, *flags: str) -> subprocess.Popen:
     """ezc3d's parse of ``path`` started in a child process (:mod:`handbench.io._c3d_worker`); it
     sends its arrays back through a pipe: nothing is written to disk, so a parent killed mid-parse
     leaves no temporary files behind."""
-    return subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", str(path)],
+    return subprocess.Popen([sys.executable, "-m", "handbench.io._c3d_worker", *flags, str(path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-def _ezc3d_answer(proc: subprocess.Popen, timeout_s: float) -> MarkerData | ValueError:
+def _child_output(proc: subprocess.Popen, timeout_s: float) -> bytes:
+    """What the child sent back; ``ValueError`` when it took longer than ``timeout_s``, crashed or
+    failed (its last line of stderr said why)."""
     try:
         out, err = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
-        return ValueError(f"C3D parsing took longer than {timeout_s:.0f} s")
+        raise ValueError(f"C3D parsing took longer than {timeout_s:.0f} s") from None
     if proc.returncode != 0 or not out:
         msg = (err.decode("utf-8", "replace").strip().splitlines() or ["the parser crashed"])[-1]
         if proc.returncode < 0:
             msg = f"the parser crashed (signal {-proc.returncode})"
-        return ValueError(f"not a readable C3D file ({msg})")
+        raise ValueError(f"not a readable C3D file ({msg})")
+    return out
+
+
+def _ezc3d_answer(proc: subprocess.Popen, timeout_s: float) -> MarkerData | ValueError:
     try:
-        return _decode(out)
+        return _decode(_child_output(proc, timeout_s))
     except ValueError as e:
         return e
 
