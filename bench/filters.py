@@ -124,11 +124,14 @@ def peer_vqf(d):
             f.updateBatch(gyr, held(d["acc"][s]))
 
 
-def live_path(repeat: int) -> dict[str, tuple[float, float]]:
+def live_path(repeat: int) -> dict[str, dict[str, tuple[float, float]]]:
     """What a live-tuning call computes first, for each filter: its joint angles at new gains on
     a simulated full-protocol recording (repeatability_flat: 18 sensors, ≈ 126 s) — through the
-    filter's streamed form where it has one (the service's path, ``Evaluator.imu_angles``).
-    Median wall-clock and CPU seconds of ``repeat`` calls, each at gains of its own (none is cached)."""
+    filter's streamed form (the service's path, ``Evaluator.imu_angles``), as a tune call runs it
+    on the shared pool when it finds the pool idle (``"tune call"``: both threads, the lanes and
+    then the joint pairs in halves) and in one thread (``"one thread"``: the fused kernel, what a
+    call gets under load).  Median wall-clock and CPU seconds of ``repeat`` calls each, at gains
+    of their own (none is cached)."""
     import tempfile
     from pathlib import Path
 
@@ -138,21 +141,24 @@ def live_path(repeat: int) -> dict[str, tuple[float, float]]:
 
     gain = {"madgwick": "beta", "gncf": "alpha", "ekf": "acc_noise"}
     base = {"madgwick": 0.01, "gncf": 0.5, "ekf": 0.002}
-    out = {}
+    out: dict[str, dict[str, tuple[float, float]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         ev = Evaluator(write_subject(Path(tmp) / "sim", 0, 7, "full"))
         rec = "repeatability_flat"
         for name in ("madgwick", "gncf", "ekf"):
-            ev.imu_angles(name, make_params(name, {gain[name]: base[name] * 0.9}), rec)  # compile, calibrate, lay out
-            times, cpu = [], []
-            for i in range(repeat):
-                params = make_params(name, {gain[name]: base[name] * (1.0 + 0.01 * i)})
-                t0, c0 = time.perf_counter(), time.process_time()
-                ev.imu_angles(name, params, rec)
-                times.append(time.perf_counter() - t0)
-                cpu.append(time.process_time() - c0)
-                ev.forget(name, params, rec)
-            out[name] = statistics.median(times), statistics.median(cpu)
+            out[name] = {}
+            for how, pooled in (("tune call", True), ("one thread", False)):
+                ev.imu_angles(name, make_params(name, {gain[name]: base[name] * 0.9}), rec, pooled=pooled)  # compile, lay out
+                ev.forget(name, make_params(name, {gain[name]: base[name] * 0.9}), rec)
+                times, cpu = [], []
+                for i in range(repeat):
+                    params = make_params(name, {gain[name]: base[name] * (1.0 + 0.01 * i)})
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    ev.imu_angles(name, params, rec, pooled=pooled)
+                    times.append(time.perf_counter() - t0)
+                    cpu.append(time.process_time() - c0)
+                    ev.forget(name, params, rec)
+                out[name][how] = statistics.median(times), statistics.median(cpu)
         n = ev.glove(rec).t_s.shape[0]
         print(f"live path: {rec}, {len(ev.glove(rec).sensors)} sensors × {n / 200.0:.0f} s")
     return out
@@ -197,9 +203,11 @@ def main() -> None:
     print(f"madgwick vs ahrs: {rows[ahrs_key] / ours:.0f}× (target ≥ 500×); "
           f"vs imufusion: {rows[fusion_key] / ours:.1f}× (target ≥ 10×)")
     if not args.no_live:
-        for name, (t, c) in live_path(max(args.repeat, 7)).items():
-            print(f"live path {name}: {1000 * t:.1f} ms, CPU {1000 * c:.1f} ms (target ≤ 10 ms: "
-                  f"{'met' if t <= 0.010 else 'NOT met'})")
+        for name, ways in live_path(max(args.repeat, 7)).items():
+            (t, c), (t1, c1) = ways["tune call"], ways["one thread"]
+            print(f"live path {name}: tune call (pool idle: two threads) {1000 * t:.1f} ms, CPU {1000 * c:.1f} ms "
+                  f"(target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'}); one thread {1000 * t1:.1f} ms, "
+                  f"CPU {1000 * c1:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -291,6 +291,52 @@ def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, 
                                      JointPairs.of(sensors, names, rest, method=method))
 
 
+@pytest.mark.parametrize("name", ["madgwick", "gncf", "ekf"])
+@pytest.mark.parametrize("mags", ["some", "all", "none"])
+def test_two_thread_joint_angles_are_the_bits_of_the_fused_kernel(name, mags):
+    """The live path's two-thread form (half the lanes each, then half the joint pairs each) gives
+    the fused kernel's bits: the glove's mix of sensors with and without a magnetometer (cut
+    between the two groups), all with one and none (cut between whole vectors) — run on the
+    shared pool as a tune call that finds it idle runs it, and half after half in one thread."""
+    from handbench.filters import make_params, spec
+    from handbench.filters._lanes import W, lane_parts, lane_sources
+    from handbench.fused import two_threads
+    from handbench.runner import run_job
+
+    rng = np.random.default_rng(11)
+    sensors = ["H_IM", "I_PRX", "I_INT", "I_DST", "H_T", "T_MCP", "T_PRX", "T_DST", "M_PRX", "M_INT", "H_LR"]
+    s, n = len(sensors), 4 * BLOCK + 7
+    gyr = rng.normal(0, 0.8, (s, n, 3))
+    acc = rng.normal(0, 0.5, (s, (n + 1) // 2, 3)) + [0.0, 0.0, 9.81]
+    mag = rng.normal(0, 2.0, (s, (n + 1) // 2, 3)) + [20.0, 0.0, -40.0]
+    if mags == "some":
+        mag[[1, 2, 5, 6, 8, 9]] = np.nan
+        mag[0, 20:30] = np.nan  # a gap on a sensor that has one
+    elif mags == "none":
+        mag[:] = np.nan
+    p = prepare_inputs(gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, q0=quat_normalize(rng.normal(size=(s, 4))))
+    rest = {"T_MCP": Rotation.from_rotvec([0.2, -0.4, 0.7]).as_quat(scalar_first=True)}
+    names = ("I_MCP_flex", "I_MCP_abd", "I_PIP", "I_DIP", "T_CMC_abd", "T_MCP", "T_IP", "M_MCP_flex", "M_PIP", "R_PIP")
+    params = make_params(name, {"madgwick": {"beta": 0.2}, "gncf": {"alpha": 0.6}, "ekf": {"acc_noise": 0.02}}[name])
+    pairs = JointPairs.of(sensors, names, rest, method="anatomical")
+    want = spec(name).streamed_kernel()(p, params, pairs)
+    _, _, n_mag = lane_sources(p)
+    # 5 sensors with a magnetometer and 6 without: 8 + 8 lanes, cut between; 11 of a kind: 12 lanes, 8 + 4
+    assert (n_mag, lane_parts(p)[0].lanes.gyr.shape[2]) == {"some": (8, 8), "all": (12, 2 * W), "none": (0, 2 * W)}[mags]
+    part = spec(name).streamed_part_kernel()
+    pooled = run_job(lambda: pytest.fail("the pool is idle: the call splits"), pooled=True, cancelled=None,
+                     what="test", split=two_threads(part, p, params, pairs))
+    np.testing.assert_array_equal(pooled, want)
+    steps, join = two_threads(part, p, params, pairs)
+    for step in steps:
+        step(1)  # the other order
+        step(0)
+    np.testing.assert_array_equal(join([]), want)
+    assert np.isnan(want[:, names.index("R_PIP")]).all()
+    one = prepare_inputs(gyr[:1], acc[:1], mag[:1], rate_hz=200.0, acc_rate_hz=100.0, q0=p.q0[:1])
+    assert two_threads(part, one, params, JointPairs.of(sensors[:1], names, rest)) is None  # nothing to cut
+
+
 @pytest.mark.parametrize("run", [madgwick, gncf, ekf], ids=["madgwick", "gncf", "ekf"])
 def test_one_sensor_runs_on_one_lane_with_the_bits_of_the_padded_lanes(run):
     """A recording of one sensor (BROAD) runs on one lane instead of four: each sensor of

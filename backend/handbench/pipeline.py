@@ -195,6 +195,7 @@ class Evaluator:
         its orientations; ``pooled`` and ``cancelled``: see :meth:`_run`."""
         import numpy as np
 
+        from handbench.fused import in_turn, two_threads
         from handbench.kinematics.joints import DECOMPOSITIONS, OPENSIM_METHODS, imu_joint_angles
         key = (filter_name, params, rec_id)
         found = self._angles.get(key)
@@ -206,8 +207,13 @@ class Evaluator:
                 pairs = self._joint_pairs(rec_id)
                 self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
                 inputs = self.prepared(rec_id)
+                split = None
+                part = spec(filter_name).streamed_part_kernel() if pooled else None
+                if part is not None:  # both cores when the call finds them idle (one slider)
+                    self._warm(f"{filter_name}:streamed_part", rec_id, lambda p: in_turn(two_threads(part, p, params, pairs)))
+                    split = two_threads(part, inputs, params, pairs)
                 found = self._run(lambda: streamed(inputs, params, pairs), pooled=pooled, cancelled=cancelled,
-                                  what=f"{filter_name} on {rec_id}")
+                                  what=f"{filter_name} on {rec_id}", split=split)
             else:
                 q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
                 found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest)
@@ -375,10 +381,11 @@ class Evaluator:
 
     def retune(self, filter_name: str, overrides: dict[str, object], rec_id: str, *, cancelled=None) -> dict:
         """The live-slider path: one filter with new gains on one recording — its traces and the
-        metrics that recording gives.  Everything else comes from the caches.  A filter with a
-        streamed form does the whole call as one job on the shared pool: concurrent calls are
-        served in their order, two at a time, instead of all contending for the interpreter at
-        once.  ``cancelled``: see :meth:`_run`."""
+        metrics that recording gives.  Everything else comes from the caches.  The joint angles are
+        one job on the shared pool (split over both its threads when it is idle); with a streamed
+        form the metrics and traces are another, so concurrent calls are served in their order,
+        two at a time, instead of all contending for the interpreter at once.  ``cancelled``: see
+        :meth:`_run`."""
         from handbench.kinematics.joints import DECOMPOSITIONS
 
         params = make_params(filter_name, overrides)
@@ -388,10 +395,11 @@ class Evaluator:
             return {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
                     "traces": self.traces(filter_name, params, rec_id)}
 
+        # the angles first, on the pool (on both of its threads when it is idle: one slider)
+        self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
         if self.method in DECOMPOSITIONS and spec(filter_name).streamed is not None:
             out = self._run(result, pooled=True, cancelled=cancelled, what=f"{filter_name} on {rec_id}")
         else:
-            self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
             out = result()
         # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
         with self._tuned_lock:  # tune calls run side by side (one thread per request)

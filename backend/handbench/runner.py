@@ -4,7 +4,7 @@ compiled kernels release the GIL, so two threads use both cores of the machine).
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 __all__ = ["Cancelled", "run_job", "compiled_once"]
@@ -49,13 +49,16 @@ def compiled_once(what: str, compile_it: Callable[[], Any]) -> None:
 
 
 def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bool] | None, what: str,
-            split: tuple[Callable[[int], Any], Callable[[list], Any]] | None = None):
+            split: tuple[Callable[[int], Any] | Sequence[Callable[[int], Any]], Callable[[list], Any]] | None = None):
     """``work()`` here, or on the shared two-thread pool (the live-tuning path).  ``split``, given,
-    is a function ``(part) → result`` over two halves and a join: a call that finds the pool idle
-    uses both threads (one slider, the fastest answer); one that finds other calls running takes
-    one thread, so that under load no CPU goes into splitting and joining and the calls wait their
-    turn instead of all slowing down together.  ``cancelled()``, checked when the work's turn
-    comes, true: raise :class:`Cancelled` instead of doing it."""
+    is ``(steps, join)``: a function ``(half) → result`` over two halves — or a sequence of such
+    steps, each run on both halves after the one before has finished — and a join of the last
+    step's two results: a call that finds the pool idle uses both threads (one slider, the
+    fastest answer); one that finds other calls running takes one thread, so that under load no
+    CPU goes into splitting and joining and the calls wait their turn instead of all slowing down
+    together.  Two split calls never overlap (each is the only one in flight when it starts), so
+    a split's steps may share a buffer between calls.  ``cancelled()``, checked when the work's
+    (or each step's) turn comes, true: raise :class:`Cancelled` instead of doing it."""
     def checked(fn):
         def run(*a):
             if cancelled is not None and cancelled():
@@ -70,8 +73,11 @@ def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bo
         _IN_FLIGHT[0] += 1
     try:
         if alone and split is not None:
-            part, join = split
-            return join(list(_pool().map(checked(part), (0, 1))))
+            steps, join = split
+            results: list = []
+            for step in (steps if isinstance(steps, (list, tuple)) else (steps,)):
+                results = list(_pool().map(checked(step), (0, 1)))
+            return join(results)
         return _pool().submit(checked(work)).result()
     finally:
         with _IN_FLIGHT_LOCK:

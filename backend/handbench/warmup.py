@@ -4,7 +4,7 @@ A filter's streamed joint-angle kernel (handbench.fused) compiles on its first c
 seconds on a cold cache, which the first gain change after the service starts would wait for.
 :func:`compile_live_kernels` calls every registered filter's streamed form once on a few synthetic
 samples of the hand model's sensors (both decompositions), so that the service can do it at
-start-up, before it reports itself ready (``/api/health``'s ``ready``)."""
+start-up, before it reports itself ready (``/api/health``'s ``ready``), and its two-thread form."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ def compile_live_kernels(progress: Callable[[str], None] | None = None) -> list[
     """Every streamed kernel compiled once in this process; the filters' names, in order."""
     from handbench.filters import SYNC_REFERENCE, make_params, registry
     from handbench.filters._common import prepare_inputs
+    from handbench.fused import in_turn, two_threads
     from handbench.kinematics.joints import DECOMPOSITIONS, JointPairs
     from handbench.model.hand import load_hand_model
     from handbench.runner import compiled_once
@@ -49,5 +50,9 @@ def compile_live_kernels(progress: Callable[[str], None] | None = None) -> list[
                 kernel(inputs, params, p)
 
         compiled_once(f"{name}:streamed", compile_it)  # the Evaluator's own key: it will not compile again
+        part = spec.streamed_part_kernel()
+        if part is not None:  # its two-thread form (a tune call that finds the machine idle)
+            compiled_once(f"{name}:streamed_part", lambda part=part, params=params: [
+                in_turn(two_threads(part, inputs, params, p)) for p in pairs])
         done.append(name)
     return done

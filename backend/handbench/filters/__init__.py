@@ -27,12 +27,15 @@ __all__ = ["FILTERS", "PAPER_FILTERS", "BEYOND_PAPER", "SYNC_REFERENCE", "Filter
 # the built-in filters: one registration each (the paper's three, then comparators beyond it)
 register(FilterSpec("ekf", "EKF", "#e6b400", EKFParams, ekf, cost=4.0,
                     streamed="handbench.fused.ekf_angles:ekf_joint_angles",
+                    streamed_part="handbench.fused.ekf_angles:ekf_part",
                     description="7-state extended Kalman filter (Kieliba et al. §II.C.1)"))
 register(FilterSpec("gncf", "GN+CF", "#d62728", GNCFParams, gncf,
                     streamed="handbench.fused.gncf_angles:gncf_joint_angles",
+                    streamed_part="handbench.fused.gncf_angles:gncf_part",
                     description="Gauss–Newton + complementary filter (Comotti 2011; Kieliba et al. §II.C.2)"))
 register(FilterSpec("madgwick", "Madgwick", "#1f77b4", MadgwickParams, madgwick,
                     streamed="handbench.fused.madgwick_angles:madgwick_joint_angles",
+                    streamed_part="handbench.fused.madgwick_angles:madgwick_part",
                     description="Madgwick's gradient-descent filter with gyro-bias drift compensation (§II.C.3)"))
 register(FilterSpec("vqf", "VQF (beyond the paper)", "#2ca02c", VQFParams, vqf, beyond_paper=True,
                     description="VQF (Laidig & Seel 2023), a state-of-the-art comparator"))

@@ -32,7 +32,8 @@ from numba import njit
 
 from handbench.filters._common import Prepared
 
-__all__ = ["W", "BLOCK", "CAP", "MAX_SENSORS", "Lanes", "lane_sources", "lanes", "lay_out", "runs"]
+__all__ = ["W", "BLOCK", "CAP", "MAX_SENSORS", "Lanes", "Part", "lane_sources", "lanes", "lane_parts", "lay_out",
+           "runs", "store_block"]
 
 W = 4  # lanes per vector (AVX2: four float64)
 BLOCK = 32  # gyro steps per block: a block's lane-major quaternions stay in the L1 cache
@@ -101,16 +102,65 @@ def lanes(p: Prepared) -> Lanes:
     """The lane-major layout of prepared inputs, made once per :class:`Prepared` and kept in it —
     for inputs run many times (live tuning); the batch filters lay out each block as they go."""
     def make() -> Lanes:
-        s, n, _ = p.gyr.shape
         src, pos, n_mag = lane_sources(p)
-        m = p.acc.shape[1]
-        out = Lanes(gyr=np.empty((n, 3, src.size)), acc=np.empty((m, 3, src.size)), mag=np.empty((m, 3, src.size)),
-                    q0=np.ascontiguousarray(p.q0[src].T), src=src, pos=pos, n_mag=n_mag)
-        lay_out(p.gyr, src, 0, n, False, out.gyr)
-        lay_out(p.acc, src, 0, m, True, out.acc)
-        lay_out(p.mag, src, 0, m, True, out.mag)
-        return out
+        return _laid_out(p, src, pos, n_mag)
     return p.derived("lanes", make)
+
+
+def _laid_out(p: Prepared, src: np.ndarray, pos: np.ndarray, n_mag: int) -> Lanes:
+    n, m = p.gyr.shape[1], p.acc.shape[1]
+    out = Lanes(gyr=np.empty((n, 3, src.size)), acc=np.empty((m, 3, src.size)), mag=np.empty((m, 3, src.size)),
+                q0=np.ascontiguousarray(p.q0[src].T), src=src, pos=pos, n_mag=n_mag)
+    lay_out(p.gyr, src, 0, n, False, out.gyr)
+    lay_out(p.acc, src, 0, m, True, out.acc)
+    lay_out(p.mag, src, 0, m, True, out.mag)
+    return out
+
+
+@dataclass(frozen=True)
+class Part:
+    """One of two halves of a recording's lanes, run on a thread of its own (the live-tuning path
+    when one call has the machine): its inputs laid out as :class:`Lanes` of their own (``pos``
+    −1 for the sensors of the other half), and the sensors it gives, ``sens``, at lanes ``lane``."""
+    lanes: Lanes
+    sens: np.ndarray
+    lane: np.ndarray
+
+
+def lane_parts(p: Prepared) -> tuple[Part, Part] | None:
+    """:func:`lanes` cut in two, made once per :class:`Prepared`: the sensors with a magnetometer
+    and those without — the glove's 8 and 10 sensors cost about the same (each filter's
+    magnetometer step costs more per lane, measured: Madgwick 2.5 / 2.7 ms, GN+CF 10.9 / 10.7, the
+    EKF 14.1 / 14.4 on a 126 s recording) — or, when all are of one kind, two halves of whole
+    vectors (the first the larger).  None when there is nothing to cut (one vector of lanes, or more sensors than one
+    kernel run takes)."""
+    def make():
+        src, pos, n_mag = lane_sources(p)
+        if src.size > CAP:
+            return None
+        cut = n_mag if 0 < n_mag < src.size else (src.size // W + 1) // 2 * W
+        if cut == 0 or cut >= src.size:
+            return None
+        parts = []
+        for lo, hi in ((0, cut), (cut, src.size)):
+            mine = (pos >= lo) & (pos < hi)
+            ln = _laid_out(p, np.ascontiguousarray(src[lo:hi]), np.where(mine, pos - lo, -1),
+                           min(max(n_mag - lo, 0), hi - lo))
+            sens = np.flatnonzero(mine).astype(np.int64)
+            parts.append(Part(lanes=ln, sens=sens, lane=np.ascontiguousarray(pos[sens] - lo)))
+        return tuple(parts)
+    return p.derived("lane_parts", make)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def store_block(qb, i0, i1, sens, lane, q):  # pragma: no cover - compiled
+    """A block of lane-major quaternions ``qb`` (steps ``i0 … i1-1``, (B, 4, L)) into the
+    component-major rows ``q[sens[s], :, i0:i1]`` of the sensors at lanes ``lane[s]``."""
+    for s in range(sens.shape[0]):
+        r, ln = sens[s], lane[s]
+        for j in range(4):
+            for i in range(i1 - i0):
+                q[r, j, i0 + i] = qb[i, j, ln]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

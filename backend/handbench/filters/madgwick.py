@@ -119,8 +119,8 @@ def madgwick(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *,
     c = gains(params, p)
     for sel in runs(s):
         part = p.sensors(sel)
-        src, pos, _ = lane_sources(part)
-        _kernel(part.gyr, part.acc, part.mag, np.ascontiguousarray(part.q0[src].T), src, pos, c,
+        src, pos, n_mag = lane_sources(part)
+        _kernel(part.gyr, part.acc, part.mag, np.ascontiguousarray(part.q0[src].T), src, pos, n_mag, c,
                 out_q[sel], out_b[sel], out_r[sel])
     q, b, r = p.finish(out_q.transpose(0, 2, 1), out_b, out_r)
     return FilterResult(quat_wxyz=q, gyr_bias_rad_s=b, residual=r, algorithm="madgwick",
@@ -159,7 +159,7 @@ def gains(params: MadgwickParams, p: Prepared) -> Gains:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _kernel(gyr, acc, mag, q0, src, pos, c, out_q, out_b, out_r):  # pragma: no cover - compiled
+def _kernel(gyr, acc, mag, q0, src, pos, n_mag, c, out_q, out_b, out_r):  # pragma: no cover - compiled
     """One call's run: each block's inputs laid out lane-major in small buffers (they stay in the
     cache; a whole recording's would be written to memory and read back), filtered, and its
     results written sensor-major."""
@@ -180,7 +180,7 @@ def _kernel(gyr, acc, mag, q0, src, pos, c, out_q, out_b, out_r):  # pragma: no 
         lay_out(gyr, src, i0, i1, False, gb)
         lay_out(acc, src, j0, j1, True, ab)
         lay_out(mag, src, j0, j1, True, mb)
-        advance(gb, ab, mb, m, c, st, i0, i1, i0, j0, qb, bb, rb, True)
+        advance(gb, ab, mb, m, n_mag, c, st, i0, i1, i0, j0, qb, bb, rb, True)
         for s in range(out_q.shape[0]):
             lane = pos[s]
             for i in range(i1 - i0):
@@ -203,11 +203,12 @@ def initial_state(q0):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def advance(gyr, acc, mag, m_acc, c, st, i0, i1, g0, a0, qb, out_b, out_r, extra):  # pragma: no cover - compiled
-    """Gyro steps ``i0 … i1-1`` of every lane (of ``m_acc`` acc/mag samples in all): the state
-    ``st`` moves on, step ``i``'s quaternions go to ``qb[i - i0]`` (4, L) and, when ``extra``, its
-    bias to ``out_b[i - i0]`` (3, L) and ``‖f‖`` (NaN without a correction) to ``out_r[i - i0]``
-    (L).  The lane-major inputs hold gyro samples from ``g0`` and acc/mag samples from ``a0``."""
+def advance(gyr, acc, mag, m_acc, n_mag, c, st, i0, i1, g0, a0, qb, out_b, out_r, extra):  # pragma: no cover - compiled
+    """Gyro steps ``i0 … i1-1`` of every lane (of ``m_acc`` acc/mag samples in all; lanes
+    ``[0, n_mag)`` are the sensors with a magnetometer): the state ``st`` moves on, step ``i``'s
+    quaternions go to ``qb[i - i0]`` (4, L) and, when ``extra``, its bias to ``out_b[i - i0]``
+    (3, L) and ``‖f‖`` (NaN without a correction) to ``out_r[i - i0]`` (L).  The lane-major
+    inputs hold gyro samples from ``g0`` and acc/mag samples from ``a0``."""
     k, dt, beta, zeta, beta_startup, n_startup, flux_scale = c
     n_lanes = gyr.shape[2]
     dta = k * dt
@@ -220,11 +221,20 @@ def advance(gyr, acc, mag, m_acc, c, st, i0, i1, g0, a0, qb, out_b, out_r, extra
             # in two passes over the lanes: each pass's chain is short enough for the core to
             # overlap several lanes' (one pass: ≈ 15 % slower)
             ja, ig = j - a0, i - g0
-            for s in range(n_lanes):
+            for s in range(n_mag):
                 r = _lane_gradient(st, s, acc[ja, 0, s], acc[ja, 1, s], acc[ja, 2, s], mag[ja, 0, s], mag[ja, 1, s],
-                                   mag[ja, 2, s], flux_scale)
+                                   mag[ja, 2, s], flux_scale, True)
                 if extra:
                     out_r[i - i0, s] = math.sqrt(r)  # only when asked: the streamed path has no use for it
+            # the sensors without a magnetometer: the gravity half alone (for them the full
+            # gradient's flux half is computed and dropped — the same bits, ≈ 2× the work), through
+            # views that start at the group's first lane (as the EKF's advance: a loop from n_mag
+            # would not vectorise)
+            stg, ag0, ag1, ag2 = st[n_mag:], acc[ja, 0, n_mag:], acc[ja, 1, n_mag:], acc[ja, 2, n_mag:]
+            for s in range(n_lanes - n_mag):
+                r = _lane_gradient(stg, s, ag0[s], ag1[s], ag2[s], np.nan, np.nan, np.nan, flux_scale, False)
+                if extra:
+                    out_r[i - i0, n_mag + s] = math.sqrt(r)
             for s in range(n_lanes):
                 _lane_correct(st, s, gyr[ig, 0, s], gyr[ig, 1, s], gyr[ig, 2, s], dta, dt, gain, bias_on, zeta)
         else:
@@ -257,8 +267,9 @@ def _lane_predict(st, s, gx, gy, gz, dt):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cover - compiled
-    """The first half of lane ``s``'s step with an acc/mag sample (unit vectors ``â``, ``m̂``):
+def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale, may_have_mag):  # pragma: no cover - compiled
+    """The first half of lane ``s``'s step with an acc/mag sample (unit vectors ``â``, ``m̂``;
+    ``may_have_mag`` a constant at each call — False: the gravity half only, as for a NaN ``m̂``):
     the normalised gradient ``ŝ`` into ``st[SW:SZ + 1, s]`` (zero for no correction) and whether there is
     one into ``st[HAS_S + s]``.  Returns ‖f‖² (NaN without an accelerometer sample).  No branches on the data: both sides are computed and one
     selected, so that the loop over lanes vectorises."""
@@ -274,22 +285,23 @@ def _lane_gradient(st, s, ax, ay, az, mx, my, mz, flux_scale):  # pragma: no cov
     sy = -2.0 * w * fg0 + 2.0 * z * fg1 - 4.0 * y * fg2
     sz = 2.0 * x * fg0 + 2.0 * y * fg1
     r2 = fg0 * fg0 + fg1 * fg1 + fg2 * fg2
-    # flux reference, residual and J_bᵀ f_b (eqs. 45-46, 29-30)
-    hx, hy, hz = rot(w, x, y, z, mx, my, mz)
-    bx = math.sqrt(hx * hx + hy * hy) * flux_scale
-    bz = hz * flux_scale
-    fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
-    fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
-    fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
-    tw = -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
-    tx = 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
-    ty = (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
-    tz = (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
-    sw = sw + tw if ok_mag else sw
-    sx = sx + tx if ok_mag else sx
-    sy = sy + ty if ok_mag else sy
-    sz = sz + tz if ok_mag else sz
-    r2 = r2 + (fb0 * fb0 + fb1 * fb1 + fb2 * fb2) if ok_mag else r2
+    if may_have_mag:
+        # flux reference, residual and J_bᵀ f_b (eqs. 45-46, 29-30)
+        hx, hy, hz = rot(w, x, y, z, mx, my, mz)
+        bx = math.sqrt(hx * hx + hy * hy) * flux_scale
+        bz = hz * flux_scale
+        fb0 = bx * (1.0 - 2.0 * (y * y + z * z)) + bz * 2.0 * (x * z - w * y) - mx
+        fb1 = bx * 2.0 * (x * y - w * z) + bz * 2.0 * (w * x + y * z) - my
+        fb2 = bx * 2.0 * (x * z + w * y) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
+        tw = -2.0 * bz * y * fb0 + (-2.0 * bx * z + 2.0 * bz * x) * fb1 + 2.0 * bx * y * fb2
+        tx = 2.0 * bz * z * fb0 + (2.0 * bx * y + 2.0 * bz * w) * fb1 + (2.0 * bx * z - 4.0 * bz * x) * fb2
+        ty = (-4.0 * bx * y - 2.0 * bz * w) * fb0 + (2.0 * bx * x + 2.0 * bz * z) * fb1 + (2.0 * bx * w - 4.0 * bz * y) * fb2
+        tz = (-4.0 * bx * z + 2.0 * bz * x) * fb0 + (-2.0 * bx * w + 2.0 * bz * y) * fb1 + 2.0 * bx * x * fb2
+        sw = sw + tw if ok_mag else sw
+        sx = sx + tx if ok_mag else sx
+        sy = sy + ty if ok_mag else sy
+        sz = sz + tz if ok_mag else sz
+        r2 = r2 + (fb0 * fb0 + fb1 * fb1 + fb2 * fb2) if ok_mag else r2
     # ŝ = ∇f / ‖∇f‖ (eq. 44); no correction without an accelerometer sample or with a zero gradient
     ns = math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz)
     ok = ok_acc & (ns > 0.0)

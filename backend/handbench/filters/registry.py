@@ -81,7 +81,9 @@ class FilterSpec:
     """Everything about one filter (module docstring).  ``run(gyr, acc, mag, *, rate_hz,
     acc_rate_hz, params, q0) -> FilterResult``; ``streamed``, if given, is
     ``"module:function"`` of a kernel ``(Prepared, params, JointPairs) -> angles`` that gives the
-    joint angles without the orientations (:mod:`handbench.fused.madgwick_angles`)."""
+    joint angles without the orientations (:mod:`handbench.fused.madgwick_angles`), and
+    ``streamed_part`` of its two-thread form's first half ``(Prepared, params, Part, q) -> None``,
+    the orientations of half the lanes (:func:`handbench.fused.two_threads`)."""
 
     name: str
     label: str
@@ -91,6 +93,7 @@ class FilterSpec:
     beyond_paper: bool = False
     cost: float = 1.0
     streamed: str | None = None
+    streamed_part: str | None = None
     description: str = ""
 
     def gains(self) -> list[tuple[str, Gain, float]]:
@@ -104,12 +107,20 @@ class FilterSpec:
         return {name: list(g.grid) for name, g, _ in self.gains() if g.grid is not None}
 
     def streamed_kernel(self) -> Callable[..., Any] | None:
-        if self.streamed is None:
-            return None
-        import importlib
+        return _resolve(self.streamed)
 
-        module, _, fn = self.streamed.partition(":")
-        return getattr(importlib.import_module(module), fn)
+    def streamed_part_kernel(self) -> Callable[..., Any] | None:
+        return _resolve(self.streamed_part)
+
+
+def _resolve(ref: str | None) -> Callable[..., Any] | None:
+    """The function a ``"module:function"`` reference names (None for None)."""
+    if ref is None:
+        return None
+    import importlib
+
+    module, _, fn = ref.partition(":")
+    return getattr(importlib.import_module(module), fn)
 
 
 _REGISTRY: dict[str, FilterSpec] = {}

@@ -15,3 +15,50 @@ def filter_then_angles(run, p, params, pairs):
     if pairs.prox.size:
         pairs.compute(np.ascontiguousarray(q.transpose(0, 2, 1)), out)
     return pairs.angles(out)
+
+
+def two_threads(part, p, params, pairs):
+    """The streamed joint angles on both cores, as ``(steps, join)`` for
+    :func:`handbench.runner.run_job`'s ``split`` (used when one call has the machine): first each
+    thread runs a filter on half the lanes (``part``, a filter's ``streamed_part`` kernel, on
+    :func:`~handbench.filters._lanes.lane_parts`) into one component-major buffer, then each
+    decomposes half the joint pairs; ``join`` gives the angles ``(N, n_joints)``.  The same
+    arithmetic as the fused kernel, so the same bits (tested).  None when the lanes do not cut.
+
+    The orientations go to memory here (14.5 MB for the glove's 126 s recording), which the fused
+    kernel avoids; with two cores the halves still take ≈ 0.55× its time.  The buffer is kept with
+    the inputs: ``run_job`` splits one call at a time."""
+    import numpy as np
+
+    from handbench.filters._lanes import lane_parts
+
+    parts = lane_parts(p)
+    if parts is None or not pairs.prox.size:
+        return None
+    s, n = p.gyr.shape[0], p.gyr.shape[1]
+    q = p.derived("two_threads_q", lambda: np.empty((s, 4, n)))
+    halves = pairs.halves()
+    held = {}
+
+    def filtered(i):
+        if i == 0:  # the angles' array, made while the other thread already filters
+            out = held["out"] = np.empty((pairs.n_joints + 1, n))
+            out[pairs.unwritten_rows()] = np.nan
+        part(p, params, parts[i], q)
+
+    def decomposed(i):
+        halves[i].compute(q, held["out"])
+
+    return (filtered, decomposed), lambda _: pairs.angles(held["out"])
+
+
+def in_turn(split):
+    """A ``(steps, join)`` split (:func:`two_threads`) run in this thread, half after half — to
+    compile or load its kernels; None passes."""
+    if split is None:
+        return None
+    steps, join = split
+    for step in steps:
+        step(0)
+        step(1)
+    return join([])

@@ -12,12 +12,12 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import Prepared
-from handbench.filters._lanes import BLOCK, CAP, lanes
+from handbench.filters._lanes import BLOCK, CAP, Part, lanes, store_block
 from handbench.filters.ekf import EKFParams, advance, ekf, gains, initial_state
 from handbench.fused import filter_then_angles
 from handbench.kinematics.joints import JointPairs, _joint_angles
 
-__all__ = ["ekf_joint_angles"]
+__all__ = ["ekf_joint_angles", "ekf_part"]
 
 
 def ekf_joint_angles(p: Prepared, params: EKFParams, pairs: JointPairs) -> np.ndarray:
@@ -67,3 +67,24 @@ def _block(gyr, acc, mag, n_mag, c, st, i0, qb, bb, rb, qc, ob, pos, prox, dist,
     for r in range(out.shape[0]):
         for i in range(m):
             out[r, i0 + i] = ob[r, i]
+
+
+def ekf_part(p: Prepared, params: EKFParams, part: Part, q: np.ndarray) -> None:
+    """The orientations of one :class:`~handbench.filters._lanes.Part` of the lanes into the rows
+    ``q[part.sens]`` of a component-major ``(S, 4, N)`` buffer — the first half of the two-thread
+    form of :func:`ekf_joint_angles` (:func:`handbench.fused.two_threads`); the same bits."""
+    ln = part.lanes
+    _quats(ln.gyr, ln.acc, ln.mag, ln.q0, part.sens, part.lane, ln.n_mag, gains(params, p), q)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _quats(gyr, acc, mag, q0, sens, lane, n_mag, c, q):  # pragma: no cover - compiled
+    n, _, n_lanes = gyr.shape
+    st = initial_state(q0, c)
+    qb = np.empty((BLOCK, 4, n_lanes))
+    bb = np.empty((BLOCK, 3, n_lanes))  # the bias's and residuals' places (not written)
+    rb = np.empty((BLOCK, n_lanes))
+    for i0 in range(0, n, BLOCK):
+        i1 = min(i0 + BLOCK, n)
+        advance(gyr, acc, mag, acc.shape[0], n_mag, c, st, i0, i1, 0, 0, qb, bb, rb, False)
+        store_block(qb, i0, i1, sens, lane, q)

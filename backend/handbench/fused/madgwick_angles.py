@@ -17,12 +17,12 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._common import Prepared
-from handbench.filters._lanes import CAP
+from handbench.filters._lanes import CAP, Part, store_block
 from handbench.filters.madgwick import BLOCK, MadgwickParams, advance, gains, initial_state, lanes, madgwick
 from handbench.fused import filter_then_angles
 from handbench.kinematics.joints import JointPairs, _joint_angles
 
-__all__ = ["madgwick_joint_angles"]
+__all__ = ["madgwick_joint_angles", "madgwick_part"]
 
 
 def madgwick_joint_angles(p: Prepared, params: MadgwickParams, pairs: JointPairs) -> np.ndarray:
@@ -36,13 +36,13 @@ def madgwick_joint_angles(p: Prepared, params: MadgwickParams, pairs: JointPairs
     if ln.src.size > CAP:
         return filter_then_angles(madgwick, p, params, pairs)
     out = np.empty((pairs.n_joints + 1, ln.gyr.shape[0]))  # every row written: rows no pair gives, NaN
-    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.pos, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
+    _kernel(ln.gyr, ln.acc, ln.mag, ln.q0, ln.pos, ln.n_mag, gains(params, p), pairs.prox, pairs.dist, pairs.rest,
                 pairs.flex_row, pairs.abd_row, pairs.mode, out)
     return pairs.angles(out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _kernel(gyr, acc, mag, q0, pos, c, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
+def _kernel(gyr, acc, mag, q0, pos, n_mag, c, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
     n, _, n_lanes = gyr.shape
     st = initial_state(q0)
     qb = np.empty((BLOCK, 4, n_lanes))  # a block as the filter leaves it: lane-major
@@ -51,18 +51,18 @@ def _kernel(gyr, acc, mag, q0, pos, c, prox, dist, rest, flex_row, abd_row, mode
     # the joint-angle loop would not vectorise); rows no pair writes stay NaN
     full = n - n % BLOCK
     for i0 in range(0, full, BLOCK):
-        _block(gyr, acc, mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out)
+        _block(gyr, acc, mag, n_mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out)
     if full < n:  # the last, short block: arrays of its own size (reassigning the ones above
         # inside the loop would stop its inner loops from vectorising: ≈ 20 % slower)
-        _block(gyr, acc, mag, c, st, full, qb, np.empty((pos.shape[0], 4, n - full)),
+        _block(gyr, acc, mag, n_mag, c, st, full, qb, np.empty((pos.shape[0], 4, n - full)),
                np.full((out.shape[0], n - full), np.nan), pos, prox, dist, rest, flex_row, abd_row, mode, out)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
+def _block(gyr, acc, mag, n_mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
     """Steps ``i0 … i0 + qc.shape[2] - 1``: filtered, turned component-major, decomposed, stored."""
     m = qc.shape[2]
-    advance(gyr, acc, mag, acc.shape[0], c, st, i0, i0 + m, 0, 0, qb, qb[:0, :3], qb[:0, 0], False)
+    advance(gyr, acc, mag, acc.shape[0], n_mag, c, st, i0, i0 + m, 0, 0, qb, qb[:0, :3], qb[:0, 0], False)
     for s in range(qc.shape[0]):
         lane = pos[s]
         for j in range(4):
@@ -72,3 +72,22 @@ def _block(gyr, acc, mag, c, st, i0, qb, qc, ob, pos, prox, dist, rest, flex_row
     for r in range(out.shape[0]):
         for i in range(m):
             out[r, i0 + i] = ob[r, i]
+
+
+def madgwick_part(p: Prepared, params: MadgwickParams, part: Part, q: np.ndarray) -> None:
+    """The orientations of one :class:`~handbench.filters._lanes.Part` of the lanes into the rows
+    ``q[part.sens]`` of a component-major ``(S, 4, N)`` buffer — the first half of the two-thread
+    form of :func:`madgwick_joint_angles` (:func:`handbench.fused.two_threads`); the same bits."""
+    ln = part.lanes
+    _quats(ln.gyr, ln.acc, ln.mag, ln.q0, part.sens, part.lane, ln.n_mag, gains(params, p), q)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _quats(gyr, acc, mag, q0, sens, lane, n_mag, c, q):  # pragma: no cover - compiled
+    n, _, n_lanes = gyr.shape
+    st = initial_state(q0)
+    qb = np.empty((BLOCK, 4, n_lanes))
+    for i0 in range(0, n, BLOCK):
+        i1 = min(i0 + BLOCK, n)
+        advance(gyr, acc, mag, acc.shape[0], n_mag, c, st, i0, i1, 0, 0, qb, qb[:0, :3], qb[:0, 0], False)
+        store_block(qb, i0, i1, sens, lane, q)

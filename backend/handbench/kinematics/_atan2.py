@@ -4,7 +4,8 @@
 This one is selects and a rational function — numba turns a loop over it into SIMD code (≈ 3 ns).
 
 Method: the ratio ``t = min(|x|, |y|) / max(|x|, |y|)`` lies in [0, 1]; above 0.66 it is moved to
-``(t − 1)/(t + 1)`` with an offset of π/4, then ``atan(u) = u + u·z·P(z)/Q(z)`` with ``z = u²`` —
+``(t − 1)/(t + 1)`` with an offset of π/4 (computed as ``(min − max)/(min + max)``: two divisions in
+all, not three — divisions are most of a vector loop's time here), then ``atan(u) = u + u·z·P(z)/Q(z)`` with ``z = u²`` —
 the degree-4/5 rational approximation of the Cephes library (S. L. Moshier, *Methods and Programs
 for Mathematical Functions*, 1989, ``atan.c``), whose coefficients and the π/2, π/4 low-order
 words (``MOREBITS``) are the figures below.  The octant and the quadrant are then restored.
@@ -38,9 +39,12 @@ def atan2(y, x):  # pragma: no cover - compiled
     swap = ay > ax
     hi = ay if swap else ax
     lo = ax if swap else ay
-    t = lo / hi if hi > 0.0 else 0.0  # in [0, 1]
-    big = t > 0.66
-    u = (t - 1.0) / (t + 1.0) if big else t  # |u| ≤ 0.66
+    # t = lo / hi in [0, 1]; above 0.66, u = (t − 1)/(t + 1) = (lo − hi)/(lo + hi): one division
+    # either way (lo − hi is exact there: Sterbenz), |u| ≤ 0.66
+    big = lo > 0.66 * hi
+    num = lo - hi if big else lo
+    den = lo + hi if big else hi
+    u = num / den if hi > 0.0 else 0.0
     z = u * u
     p = (((_P0 * z + _P1) * z + _P2) * z + _P3) * z + _P4
     q = ((((z + _Q0) * z + _Q1) * z + _Q2) * z + _Q3) * z + _Q4

@@ -56,7 +56,7 @@ Three methods (``imu_joint_angles(method=…)``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -155,7 +155,9 @@ def _tilt_flexion(pw, px, py, pz, bw, bx, by, bz, rc, rs):  # pragma: no cover -
     nr = nr if nr > 0.0 else 1.0
     nl = math.sqrt(rc * rc + rs * rs)
     nl = nl if nl > 0.0 else 1.0
-    return atan2(wt * s / nr + (1.0 - wt) * rs / nl, wt * c / nr + (1.0 - wt) * rc / nl)
+    # the blend of the unit vectors (c, s)/nr and (rc, rs)/nl, scaled by nr·nl > 0 (atan2 does
+    # not change): no division
+    return atan2(wt * s * nl + (1.0 - wt) * rs * nr, wt * c * nl + (1.0 - wt) * rc * nr)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -298,6 +300,23 @@ class JointPairs:
     def compute(self, qs: np.ndarray, out: np.ndarray) -> None:
         """The angles of component-major orientations ``qs`` (S, 4, N) into ``out``."""
         _joint_angles(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, self.mode, out)
+
+    def halves(self) -> tuple[JointPairs, JointPairs]:
+        """The pairs in two alternating halves, whose angles two threads compute side by side
+        (each writes rows of its own; a pair asked only for its abduction writes its flexion into
+        the spare last row, which both may — it is dropped)."""
+        return tuple(replace(self, prox=self.prox[i::2].copy(), dist=self.dist[i::2].copy(),
+                                         rest=self.rest[i::2].copy(), flex_row=self.flex_row[i::2].copy(),
+                                         abd_row=self.abd_row[i::2].copy(), mode=self.mode[i::2].copy())
+                     for i in (0, 1))
+
+    def unwritten_rows(self) -> np.ndarray:
+        """The rows of the DoF-major output no pair writes (NaN in :meth:`empty`)."""
+        rows = np.ones(self.n_joints + 1, bool)
+        rows[self.flex_row] = False
+        rows[self.abd_row[self.abd_row >= 0]] = False
+        rows[self.n_joints] = True  # the spare row: written or not, it is dropped
+        return np.flatnonzero(rows)
 
     def angles(self, out: np.ndarray) -> np.ndarray:
         """``(N, n_joints)``: the caller's view of ``out``."""
