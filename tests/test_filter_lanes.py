@@ -211,16 +211,28 @@ def _sample(arr, i, k):
 
 @pytest.mark.parametrize("params", [GNCFParams(), GNCFParams(alpha=0.3, n_iter=1), GNCFParams(alpha=0.97, n_iter=5)],
                          ids=["paper", "one-iteration", "five-iterations"])
-def test_gncf_lanes_are_the_bits_of_the_scalar_step(params):
+def test_gncf_lanes_solve_the_systems_of_the_scalar_step(params):
+    """The lanes solve the Gauss–Newton systems in closed form (gncf's module docstring); the
+    scalar step here factorises them (Cholesky), as Comotti's code does: the same solutions, to
+    rounding — each step's quaternion within 2e-15 of the scalar one fed the same state (≈ 9 ulp
+    of 1: two ways of evaluating one 4 × 4 solve; measured ≤ 7.8e-16), and whole runs, which
+    contract what one step adds, within 2e-14 (measured ≤ 4.9e-15)."""
     gyr, acc, mag, q0 = _inputs(8)
     batch = gncf(gyr, acc, mag, rate_hz=200.0, acc_rate_hz=100.0, params=params, q0=q0)
     q0 = q0 / np.linalg.norm(q0, axis=-1, keepdims=True)  # as the filter normalises it
+    worst_step = worst_run = 0.0
     for s in range(gyr.shape[0]):
         q = list(q0[s])
         for i in range(gyr.shape[1]):
+            prev = list(batch.quat_wxyz[s, i - 1]) if i else list(q0[s])
+            one, _ = _gncf_step(prev, gyr[s, i], _sample(acc[s], i, 2), _sample(mag[s], i, 2), params, 1.0 / 200.0)
+            worst_step = max(worst_step, float(np.abs(batch.quat_wxyz[s, i] - one).max()))
             q, r = _gncf_step(q, gyr[s, i], _sample(acc[s], i, 2), _sample(mag[s], i, 2), params, 1.0 / 200.0)
-            assert list(batch.quat_wxyz[s, i]) == q, (s, i)
-            assert batch.residual[s, i] == r or (math.isnan(r) and math.isnan(batch.residual[s, i])), (s, i)
+            worst_run = max(worst_run, float(np.abs(batch.quat_wxyz[s, i] - q).max()))
+            assert math.isnan(r) == math.isnan(batch.residual[s, i]), (s, i)
+            # ‖ε‖ moves at most ‖D‖ ≤ 4 (two unit vectors, rows of norm 2) times the iterate: ≤ 1e-13
+            assert math.isnan(r) or abs(batch.residual[s, i] - r) <= 1e-13, (s, i)
+    assert worst_step <= 2e-15 and worst_run <= 2e-14, (worst_step, worst_run)
     assert np.isnan(batch.residual[2, 100:120:2]).all() and np.isnan(batch.residual[:, 1::2]).all()
     assert np.isfinite(batch.residual[3, 40:60:2]).all()  # the magnetometer gap: gravity only
 

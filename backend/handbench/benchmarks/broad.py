@@ -118,7 +118,8 @@ def _squared_error_sums(q, opt, movement, r):  # pragma: no cover - compiled
 
 
 # ---- the benchmark over trials ----------------------------------------------------------------
-_READ_AHEAD = 2  # trials read ahead of the filter (memory: a BROAD trial is ≈ 7 MB)
+_THREADS = 2  # the machine's cores
+_AHEAD = 4  # trials in flight at most
 
 @dataclass(frozen=True)
 class BroadTrialResult:
@@ -144,22 +145,27 @@ def run_broad(paths: Sequence[str | Path], filter_name: str, overrides: dict[str
     params = make_params(filter_name, overrides)
     fn = spec(filter_name).run
     paths = [check_broad_path(p) for p in paths]  # a missing file or a wrong kind fails before the work
+
+    def one(path) -> BroadTrialResult:
+        t = read_broad(path)
+        q0 = broad_initial_state(t.acc_m_s2[0], t.mag_uT[0])
+        out = fn(t.gyr_rad_s, t.acc_m_s2, t.mag_uT, rate_hz=t.rate_hz, params=params, q0=q0)
+        return BroadTrialResult(name=t.name, **asdict(broad_errors(out.quat_wxyz, t.opt_quat_enu, t.movement)))
+
     results = []
-    # the next trials are read (decompressed, checked) on a thread beside the filter, whose kernel
-    # releases the interpreter: reading costs about as much as a fast filter's run
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="handbench-broad-read") as reader:
-        ahead = [reader.submit(read_broad, p) for p in paths[:_READ_AHEAD]]
+    # trials on two threads, each read (inflated), filtered and scored: the inflating and the
+    # compiled kernels release the interpreter, so both cores work; a few trials ahead at most
+    # (memory: a BROAD trial is ≈ 7 MB), the results in the files' order
+    with ThreadPoolExecutor(max_workers=_THREADS, thread_name_prefix="handbench-broad") as pool:
+        ahead = [pool.submit(one, p) for p in paths[:_AHEAD]]
         try:
             for i in range(len(paths)):
-                t = ahead.pop(0).result()
-                if i + _READ_AHEAD < len(paths):
-                    ahead.append(reader.submit(read_broad, paths[i + _READ_AHEAD]))
-                q0 = broad_initial_state(t.acc_m_s2[0], t.mag_uT[0])
-                out = fn(t.gyr_rad_s, t.acc_m_s2, t.mag_uT, rate_hz=t.rate_hz, params=params, q0=q0)
-                e = broad_errors(out.quat_wxyz, t.opt_quat_enu, t.movement)
-                results.append(BroadTrialResult(name=t.name, **asdict(e)))
+                r = ahead.pop(0).result()
+                if i + _AHEAD < len(paths):
+                    ahead.append(pool.submit(one, paths[i + _AHEAD]))
+                results.append(r)
                 if progress is not None:
-                    progress(t.name)
+                    progress(r.name)
         finally:
             for f in ahead:
                 f.cancel()

@@ -19,6 +19,17 @@ observable from gravity.  handbench then takes the **minimum-norm** Gauss–Newt
 linearised gravity residual.  It corrects tilt and leaves heading where the previous estimate had
 it, so heading follows the gyroscope alone — which is all such a sensor can do.
 
+The linear algebra in closed form.  ``D_v = ∂(R(n)v)/∂n`` (the quadratic form of ``R``) has
+orthogonal rows of norm ``2|n||v|`` — ``D_v D_vᵀ = 4|n|²|v|² I₃`` — and, for unit ``n`` and ``v``,
+the null direction ``u_v = n ⊗ [0, v]`` (a turn about ``v`` leaves ``R(n)v`` where it is).  So the
+minimum-norm step is ``Dᵀ ε / (4|n|²|â|²)``, and ``DᵀD = D_aᵀD_a + D_mᵀD_m = 4 (2I − u_a u_aᵀ −
+u_m u_mᵀ)``, whose inverse by the Woodbury identity is ``(I + U (2I₂ − UᵀU)⁻¹ Uᵀ) / 8`` with
+``U = [u_a u_m]``, ``UᵀU = [[1, c], [c, 1]]``, ``c = â·m̂`` (a unit quaternion's product keeps dot
+products).  These are the solutions of the two systems (to rounding: tests/test_filter_lanes.py
+solves them by Cholesky factorisations), with one division per iteration instead of about ten
+and no square root; the system is singular only for ``â ∥ m̂`` (heading unobservable), where the
+iteration stops.
+
 Rates: α weights one blend per acc/mag sample, so its time constant is ``τ = α Δt_acc / (1 − α)``
 (57 ms for α = 0.85 at 100 Hz); between acc samples the filter integrates the gyroscope.
 GN+CF estimates no gyroscope bias.
@@ -35,7 +46,7 @@ from numba import njit
 
 from handbench.filters._common import FilterResult, Prepared, prepare_inputs
 from handbench.filters._lanes import BLOCK, CAP, lane_sources, lay_out, runs
-from handbench.filters._linalg import chol3_solve, chol4_solve, d_rot_t, integrate, rot
+from handbench.filters._linalg import d_rot_t, integrate, rot
 from handbench.filters.registry import check_gains, gain
 
 __all__ = ["GNCFParams", "gncf", "Gains", "gains", "initial_state", "advance"]
@@ -92,12 +103,12 @@ def gncf(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *, rat
 
 
 # The kernel runs every sensor at once, one SIMD lane per sensor (:mod:`handbench.filters._lanes`:
-# the layout, and why).  Each lane's arithmetic is the scalar step's — the module docstring's
-# three steps, the loops of the Cholesky solves written out — operation for operation, so the
-# results are the same bits as one sensor at a time (tests/test_fast_kernels.py checks this
-# against a plain-Python step).  Where the scalar step branches on one sensor's data the lanes
-# compute both sides and select: no accelerometer sample (no correction), no magnetometer sample
-# (the minimum-norm step), a system that is not positive definite (the iteration stops there).
+# the layout, and why).  Each lane's arithmetic is one sensor's — the module docstring's three
+# steps, the systems solved in closed form — so a sensor gives the same bits among others as
+# alone (tests/test_filter_lanes.py, which also checks the steps against a plain-Python step that
+# factorises the systems).  Where a sensor's step branches on its data the lanes compute both
+# sides and select: no accelerometer sample (no correction), no magnetometer sample (the
+# minimum-norm step), a singular system (the iteration stops there).
 
 #: rows of a lane's state (:func:`initial_state`): the fused estimate q̂, this step's gyro
 #: prediction q_ω, the Gauss–Newton iterate n, and whether the iteration is still going
@@ -236,16 +247,12 @@ def _lane_iterate(st, s, ax, ay, az, mx, my, mz, mode):  # pragma: no cover - co
     j00, j01, j02, j03, j10, j11, j12, j13, j20, j21, j22, j23 = d_rot_t(w, x, y, z, ax, ay, az)
     ok_g = True
     gw = gx = gy = gz = 0.0
-    if mode != 1:  # minimum-norm step δ = Dᵀ (D Dᵀ)⁻¹ ε (3 equations, 4 unknowns)
-        ok_g, u0, u1, u2 = chol3_solve(
-            j00 * j00 + j01 * j01 + j02 * j02 + j03 * j03,
-            j10 * j00 + j11 * j01 + j12 * j02 + j13 * j03, j10 * j10 + j11 * j11 + j12 * j12 + j13 * j13,
-            j20 * j00 + j21 * j01 + j22 * j02 + j23 * j03, j20 * j10 + j21 * j11 + j22 * j12 + j23 * j13,
-            j20 * j20 + j21 * j21 + j22 * j22 + j23 * j23, e0, e1, e2)
-        gw = j00 * u0 + j10 * u1 + j20 * u2
-        gx = j01 * u0 + j11 * u1 + j21 * u2
-        gy = j02 * u0 + j12 * u1 + j22 * u2
-        gz = j03 * u0 + j13 * u1 + j23 * u2
+    if mode != 1:  # minimum-norm step δ = Dᵀ (D Dᵀ)⁻¹ ε (3 equations, 4 unknowns), D Dᵀ = 4 |n|² |â|² I₃
+        sc = 0.25 / ((w * w + x * x + y * y + z * z) * (ax * ax + ay * ay + az * az))
+        gw = (j00 * e0 + j10 * e1 + j20 * e2) * sc
+        gx = (j01 * e0 + j11 * e1 + j21 * e2) * sc
+        gy = (j02 * e0 + j12 * e1 + j22 * e2) * sc
+        gz = (j03 * e0 + j13 * e1 + j23 * e2) * sc
     ok_m = True
     fw = fx = fy = fz = 0.0
     if mode != 0:  # normal equations (DᵀD) δ = Dᵀ ε; ε₅ = b_z − h_z = 0 by construction
@@ -253,21 +260,26 @@ def _lane_iterate(st, s, ax, ay, az, mx, my, mz, mode):  # pragma: no cover - co
         e3 = math.sqrt(hx * hx + hy * hy) - hx
         e4 = -hy
         k00, k01, k02, k03, k10, k11, k12, k13, k20, k21, k22, k23 = d_rot_t(w, x, y, z, mx, my, mz)
-        ok_m, fw, fx, fy, fz = chol4_solve(
-            j00 * j00 + j10 * j10 + j20 * j20 + k00 * k00 + k10 * k10 + k20 * k20,
-            j01 * j00 + j11 * j10 + j21 * j20 + k01 * k00 + k11 * k10 + k21 * k20,
-            j01 * j01 + j11 * j11 + j21 * j21 + k01 * k01 + k11 * k11 + k21 * k21,
-            j02 * j00 + j12 * j10 + j22 * j20 + k02 * k00 + k12 * k10 + k22 * k20,
-            j02 * j01 + j12 * j11 + j22 * j21 + k02 * k01 + k12 * k11 + k22 * k21,
-            j02 * j02 + j12 * j12 + j22 * j22 + k02 * k02 + k12 * k12 + k22 * k22,
-            j03 * j00 + j13 * j10 + j23 * j20 + k03 * k00 + k13 * k10 + k23 * k20,
-            j03 * j01 + j13 * j11 + j23 * j21 + k03 * k01 + k13 * k11 + k23 * k21,
-            j03 * j02 + j13 * j12 + j23 * j22 + k03 * k02 + k13 * k12 + k23 * k22,
-            j03 * j03 + j13 * j13 + j23 * j23 + k03 * k03 + k13 * k13 + k23 * k23,
-            j00 * e0 + j10 * e1 + j20 * e2 + k00 * e3 + k10 * e4,
-            j01 * e0 + j11 * e1 + j21 * e2 + k01 * e3 + k11 * e4,
-            j02 * e0 + j12 * e1 + j22 * e2 + k02 * e3 + k12 * e4,
-            j03 * e0 + j13 * e1 + j23 * e2 + k03 * e3 + k13 * e4)
+        # g = Dᵀ ε, and DᵀD = 4 (2 I − u_a u_aᵀ − u_m u_mᵀ) in closed form (module docstring):
+        # δ = (g + U (2 I₂ − UᵀU)⁻¹ Uᵀ g) / 8, U = [u_a u_m], UᵀU = [[1, c], [c, 1]], c = â·m̂
+        g0 = j00 * e0 + j10 * e1 + j20 * e2 + k00 * e3 + k10 * e4
+        g1 = j01 * e0 + j11 * e1 + j21 * e2 + k01 * e3 + k11 * e4
+        g2 = j02 * e0 + j12 * e1 + j22 * e2 + k02 * e3 + k12 * e4
+        g3 = j03 * e0 + j13 * e1 + j23 * e2 + k03 * e3 + k13 * e4
+        aw, ax_, ay_, az_ = _times_vector(w, x, y, z, ax, ay, az)  # u_a = n ⊗ [0, â]
+        bw, bx_, by_, bz_ = _times_vector(w, x, y, z, mx, my, mz)  # u_m = n ⊗ [0, m̂]
+        c = ax * mx + ay * my + az * mz
+        det = 1.0 - c * c
+        ok_m = det > 0.0  # â ∥ m̂: heading is not observable, DᵀD is singular
+        pa = aw * g0 + ax_ * g1 + ay_ * g2 + az_ * g3
+        pm = bw * g0 + bx_ * g1 + by_ * g2 + bz_ * g3
+        inv = 1.0 / det
+        ta = (pa + c * pm) * inv
+        tm = (c * pa + pm) * inv
+        fw = 0.125 * (g0 + aw * ta + bw * tm)
+        fx = 0.125 * (g1 + ax_ * ta + bx_ * tm)
+        fy = 0.125 * (g2 + ay_ * ta + by_ * tm)
+        fz = 0.125 * (g3 + az_ * ta + bz_ * tm)
     if mode == 2:
         with_mag = mx == mx
         ok = ok_m if with_mag else ok_g
@@ -290,6 +302,12 @@ def _lane_iterate(st, s, ax, ay, az, mx, my, mz, mode):  # pragma: no cover - co
     st[OY + s] = ny / nq if go else y
     st[OZ + s] = nz / nq if go else z
     st[ACT + s] = 1.0 if go else 0.0
+
+
+@njit(cache=True, inline="always")
+def _times_vector(w, x, y, z, vx, vy, vz):  # pragma: no cover - compiled
+    """``q ⊗ [0, v]``."""
+    return (-x * vx - y * vy - z * vz, w * vx + y * vz - z * vy, w * vy - x * vz + z * vx, w * vz + x * vy - y * vx)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
