@@ -1,6 +1,6 @@
 """Service performance on loopback: ``tune`` (Madgwick, a 100 s 18-sensor recording) under 10
-concurrent clients — target p95 < 150 ms — and upload + full processing of the sample session —
-target < 15 s.  Starts a real uvicorn server on an ephemeral loopback port, bounded in requests
+concurrent clients — target p95 < 150 ms (issue #21: ≤ 60 ms) — and upload + full processing of
+the sample session — target < 15 s.  Starts a real uvicorn server on an ephemeral loopback port, bounded in requests
 and time, and stops it.  The server runs in its own process (``handbench serve``), so
 the clients here do not share its interpreter.
 
@@ -105,7 +105,10 @@ def main() -> None:
             sid_full = c.post("/api/sessions?allow_duplicate=true", files={"file": ("S01.zip", zip_of(root), "application/zip")}).json()["id"]
             rec = "repeatability_flat"
             dur = next(r["duration_s"] for r in c.get(f"/api/sessions/{sid_full}").json()["recordings"] if r["id"] == rec)
+            t0 = time.perf_counter()
             c.post(f"/api/sessions/{sid_full}/retune", json={"filter": "madgwick", "params": {"beta": 0.05}, "recording": rec})
+            print(f"first tune on {rec} after the upload (the recording read and calibrated, kernels compiled "
+                  f"before the server reported ready): {1000 * (time.perf_counter() - t0):.0f} ms")
 
         def one(cc: httpx.Client, i: int) -> float:  # request i has gains of its own: none is cached
             t = time.perf_counter()
@@ -134,7 +137,8 @@ def main() -> None:
         p95 = lat[int(0.95 * (len(lat) - 1))]
         print(f"tune madgwick on {rec} ({dur:.0f} s, 18 sensors), {len(lat)} requests from 10 concurrent "
               f"clients: median {1000 * statistics.median(lat):.0f} ms, p95 {1000 * p95:.0f} ms   "
-              f"target p95 < 150 ms: {'met' if p95 < 0.15 else 'NOT met'}")
+              f"target p95 < 150 ms: {'met' if p95 < 0.15 else 'NOT met'}; issue #21's ≤ 60 ms: "
+              f"{'met' if p95 <= 0.06 else 'NOT met'}")
         server.terminate()
         server.wait(timeout=20)
 
