@@ -34,6 +34,12 @@ def test_atan2_is_within_two_ulp_of_libm():
     edge = np.concatenate([np.nextafter(t, 0), t, np.nextafter(t, 3)])
     y = np.concatenate([y, edge, -edge, edge, -edge])
     x = np.concatenate([x, np.ones(9), np.ones(9), -np.ones(9), -np.ones(9)])
+    # the ends of the range: near overflow, tiny, subnormal (every ratio, both signs)
+    big, small = np.array([1e308, 1.5e308, 1.7e308, 9e307]), np.array([5e-324, 1e-310, 2.2e-308, 3e-300])
+    for v in (big, small):
+        a, b = np.meshgrid(v, v)
+        y = np.concatenate([y, a.ravel(), -a.ravel()])
+        x = np.concatenate([x, b.ravel(), -b.ravel()])
     got = np.empty_like(y)
     _atan2_loop(y, x, got)
     ref = np.array([math.atan2(a, b) for a, b in zip(y, x)])

@@ -368,3 +368,35 @@ def test_one_sensor_runs_on_one_lane_with_the_bits_of_the_padded_lanes(run):
         np.testing.assert_array_equal(alone.quat_wxyz, whole.quat_wxyz[i])
         np.testing.assert_array_equal(alone.gyr_bias_rad_s, whole.gyr_bias_rad_s[i])
         np.testing.assert_array_equal(alone.residual, whole.residual[i])
+
+
+def test_a_split_call_returns_only_when_both_halves_are_done():
+    """A half that fails (a client gone, an error) does not leave the other half running past the
+    call: the next split call reuses its buffers (handbench.fused.two_threads).  And the steps
+    run in order, each on both halves, the join given the last step's results."""
+    import threading
+    import time
+
+    from handbench.runner import run_job
+
+    done, order = threading.Event(), []
+
+    def slow_or_failing(i):
+        if i == 0:
+            raise RuntimeError("half 0 failed")
+        time.sleep(0.2)
+        done.set()
+
+    with pytest.raises(RuntimeError, match="half 0 failed"):
+        run_job(lambda: None, pooled=True, cancelled=None, what="test", split=(slow_or_failing, lambda r: r))
+    assert done.is_set()
+
+    def step(name):
+        def run(i):
+            order.append((name, i))
+            return f"{name}{i}"
+        return run
+
+    out = run_job(lambda: None, pooled=True, cancelled=None, what="test",
+                  split=((step("a"), step("b")), lambda results: results))
+    assert out == ["b0", "b1"] and sorted(order[:2]) == [("a", 0), ("a", 1)] and sorted(order[2:]) == [("b", 0), ("b", 1)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import wait
 from typing import Any
 
 __all__ = ["Cancelled", "run_job", "compiled_once"]
@@ -76,7 +77,11 @@ def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bo
             steps, join = split
             results: list = []
             for step in (steps if isinstance(steps, (list, tuple)) else (steps,)):
-                results = list(_pool().map(checked(step), (0, 1)))
+                halves = [_pool().submit(checked(step), i) for i in (0, 1)]
+                # both halves finished before anything is raised: a half still running when the
+                # other failed would otherwise outlive this call and overlap the next split
+                wait(halves)
+                results = [h.result() for h in halves]
             return join(results)
         return _pool().submit(checked(work)).result()
     finally:

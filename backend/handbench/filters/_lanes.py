@@ -7,10 +7,12 @@ on W lanes at a time is one vector instruction.  The inputs are laid out lane-ma
 step i of every sensor side by side — block by block as a batch filter goes, or once for a
 recording that is run many times (:func:`lanes`, the live-tuning path); acc and mag are
 normalised in that layout step, as they do not depend on the state.  Each lane's arithmetic is
-its filter's scalar step, operation for operation, so the results are the same bits as one sensor
-at a time (tests/test_fast_kernels.py checks each filter against a plain-Python step); where the
-scalar step branches on one sensor's data (no accelerometer or magnetometer sample, a singular
-system), the lanes compute both sides and select.
+its sensor's step alone, so a sensor gives the same bits among others as by itself
+(tests/test_filter_lanes.py; tests/test_fast_kernels.py and tests/test_filter_lanes.py check the
+steps against plain-Python steps — the same bits for Madgwick and the EKF, GN+CF to rounding, as
+it solves its systems in closed form); where a sensor's step branches on its data (no
+accelerometer or magnetometer sample, a singular system), the lanes compute both sides and
+select.
 
 The lanes come in two groups: first the sensors with a magnetometer (any finite mag sample), then
 those without (the glove: 8 and 10 of 18).  A filter loops over each group with its own step, so

@@ -26,9 +26,10 @@ minimum-norm step is ``Dᵀ ε / (4|n|²|â|²)``, and ``DᵀD = D_aᵀD_a + D_m
 u_m u_mᵀ)``, whose inverse by the Woodbury identity is ``(I + U (2I₂ − UᵀU)⁻¹ Uᵀ) / 8`` with
 ``U = [u_a u_m]``, ``UᵀU = [[1, c], [c, 1]]``, ``c = â·m̂`` (a unit quaternion's product keeps dot
 products).  These are the solutions of the two systems (to rounding: tests/test_filter_lanes.py
-solves them by Cholesky factorisations), with one division per iteration instead of about ten
-and no square root; the system is singular only for ``â ∥ m̂`` (heading unobservable), where the
-iteration stops.
+solves them by Cholesky factorisations): a solve takes one division and no square root, where
+the factorisations took about ten of each kind between them (the iterate's normalisation keeps
+its square root and divisions); the system is singular only for ``â ∥ m̂`` (heading
+unobservable), where the iteration stops.
 
 Rates: α weights one blend per acc/mag sample, so its time constant is ``τ = α Δt_acc / (1 − α)``
 (57 ms for α = 0.85 at 100 Hz); between acc samples the filter integrates the gyroscope.

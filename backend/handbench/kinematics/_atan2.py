@@ -29,6 +29,7 @@ _P0, _P1, _P2, _P3, _P4 = (-8.750608600031904122785e-1, -1.615753718733365076637
 _Q0, _Q1, _Q2, _Q3, _Q4 = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
                            4.853903996359136964868e2, 1.945506571482613964425e2)
 _MOREBITS = 6.123233995736765886130e-17  # π/2 − fl(π/2)
+_UP = 2.0 ** 600  # lifts subnormal and tiny arguments into the normal range, exactly
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -40,7 +41,11 @@ def atan2(y, x):  # pragma: no cover - compiled
     hi = ay if swap else ax
     lo = ax if swap else ay
     # t = lo / hi in [0, 1]; above 0.66, u = (t − 1)/(t + 1) = (lo − hi)/(lo + hi): one division
-    # either way (lo − hi is exact there: Sterbenz), |u| ≤ 0.66
+    # either way (lo − hi is exact there: Sterbenz), |u| ≤ 0.66.  Both scaled by a power of two
+    # (exactly) where lo + hi could overflow or 0.66·hi be subnormal
+    sc = 0.25 if hi > 1e300 else (_UP if hi < 1e-290 else 1.0)
+    lo = lo * sc
+    hi = hi * sc
     big = lo > 0.66 * hi
     num = lo - hi if big else lo
     den = lo + hi if big else hi
