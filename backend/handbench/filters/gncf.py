@@ -27,8 +27,8 @@ u_m u_mᵀ)``, whose inverse by the Woodbury identity is ``(I + U (2I₂ − U�
 ``U = [u_a u_m]``, ``UᵀU = [[1, c], [c, 1]]``, ``c = â·m̂`` (a unit quaternion's product keeps dot
 products).  These are the solutions of the two systems (to rounding: tests/test_filter_lanes.py
 solves them by Cholesky factorisations): a solve takes one division and no square root, where
-the factorisations took about ten of each kind between them (the iterate's normalisation keeps
-its square root and divisions); the system is singular only for ``â ∥ m̂`` (heading
+a 3 × 3 or 4 × 4 Cholesky solve takes 3–4 square roots and 9–14 divisions (the iterate's
+normalisation keeps its own); the system is singular only for ``â ∥ m̂`` (heading
 unobservable), where the iteration stops.
 
 Rates: α weights one blend per acc/mag sample, so its time constant is ``τ = α Δt_acc / (1 − α)``
