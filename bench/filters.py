@@ -34,6 +34,11 @@ so every ratio to it here is larger than a quiet sitting would give (issue #21 m
 3.9×, GN+CF 1.5×, EKF 0.47× before); the before/after factors of one sitting — GN+CF 2.6–3.0×,
 EKF 3.1–4.4×, Madgwick 1.1–1.2× (1.2–1.4× CPU in three interleaved pairs of
 the call alone) — are the figures to carry over.
+
+Session 11, a quiet sitting (load 0.5–1.4), ``--quick``: Madgwick 9.06×, GN+CF 7.01× (its
+Gauss–Newton systems in closed form; 5.10× just before that change), EKF 3.78× vqf; the live path
+as a tune call runs it with the pool idle (both threads) 5.7 / 9.5 / 19.4 ms, in one thread 10.9 /
+16.2 / 35.5 ms (session 10: one thread only, 12.4 / 27.2 / 38.6 ms).
 """
 from __future__ import annotations
 
