@@ -132,11 +132,12 @@ def peer_vqf(d):
 def live_path(repeat: int) -> dict[str, dict[str, tuple[float, float]]]:
     """What a live-tuning call computes first, for each filter: its joint angles at new gains on
     a simulated full-protocol recording (repeatability_flat: 18 sensors, ≈ 126 s) — through the
-    filter's streamed form (the service's path, ``Evaluator.imu_angles``), as a tune call runs it
-    on the shared pool when it finds the pool idle (``"tune call"``: both threads, the lanes and
-    then the joint pairs in halves) and in one thread (``"one thread"``: the fused kernel, what a
-    call gets under load).  Median wall-clock and CPU seconds of ``repeat`` calls each, at gains
-    of their own (none is cached)."""
+    filter's streamed form, as a tune call computes them (``"tune call"``: at the samples its
+    metrics and traces read, ``Evaluator._streamed_angles``, the pool idle: both threads, the lanes
+    and then the joint pairs in halves), at every sample on both threads (``"all samples"``) and in
+    one thread (``"one thread"``: the fused kernel, what an evaluation or a call under load gets).
+    Median wall-clock and CPU seconds of ``repeat`` calls each, at gains of their own (none is
+    cached)."""
     import tempfile
     from pathlib import Path
 
@@ -152,18 +153,25 @@ def live_path(repeat: int) -> dict[str, dict[str, tuple[float, float]]]:
         rec = "repeatability_flat"
         for name in ("madgwick", "gncf", "ekf"):
             out[name] = {}
-            for how, pooled in (("tune call", True), ("one thread", False)):
-                ev.imu_angles(name, make_params(name, {gain[name]: base[name] * 0.9}), rec, pooled=pooled)  # compile, lay out
-                ev.forget(name, make_params(name, {gain[name]: base[name] * 0.9}), rec)
+            at, _ = ev._tune_samples(rec)  # the samples a tune call's metrics and traces read
+
+            def angles(params, how, name=name, at=at):
+                if how == "tune call":  # what Evaluator.retune computes: at those samples, the pool idle
+                    return ev._streamed_angles(name, params, rec, at, pooled=True, cancelled=None)
+                ev.imu_angles(name, params, rec, pooled=how == "all samples")
+                ev.forget(name, params, rec)
+
+            for how in ("tune call", "all samples", "one thread"):
+                angles(make_params(name, {gain[name]: base[name] * 0.9}), how)  # compile, lay out
                 times, cpu = [], []
                 for i in range(repeat):
                     params = make_params(name, {gain[name]: base[name] * (1.0 + 0.01 * i)})
                     t0, c0 = time.perf_counter(), time.process_time()
-                    ev.imu_angles(name, params, rec, pooled=pooled)
+                    angles(params, how)
                     times.append(time.perf_counter() - t0)
                     cpu.append(time.process_time() - c0)
-                    ev.forget(name, params, rec)
                 out[name][how] = statistics.median(times), statistics.median(cpu)
+        print(f"a tune call reads {at.size} of the recording's {ev.glove(rec).t_s.shape[0]} samples")
         n = ev.glove(rec).t_s.shape[0]
         print(f"live path: {rec}, {len(ev.glove(rec).sensors)} sensors × {n / 200.0:.0f} s")
     return out
@@ -209,10 +217,10 @@ def main() -> None:
           f"vs imufusion: {rows[fusion_key] / ours:.1f}× (target ≥ 10×)")
     if not args.no_live:
         for name, ways in live_path(max(args.repeat, 7)).items():
-            (t, c), (t1, c1) = ways["tune call"], ways["one thread"]
-            print(f"live path {name}: tune call (pool idle: two threads) {1000 * t:.1f} ms, CPU {1000 * c:.1f} ms "
-                  f"(target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'}); one thread {1000 * t1:.1f} ms, "
-                  f"CPU {1000 * c1:.1f} ms")
+            (t, c), (ta, ca), (t1, c1) = ways["tune call"], ways["all samples"], ways["one thread"]
+            print(f"live path {name}: tune call (the samples it reads, pool idle: two threads) {1000 * t:.1f} ms, "
+                  f"CPU {1000 * c:.1f} ms (target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'}); every sample, "
+                  f"two threads {1000 * ta:.1f} ms (CPU {1000 * ca:.1f}), one thread {1000 * t1:.1f} ms (CPU {1000 * c1:.1f})")
 
 
 if __name__ == "__main__":

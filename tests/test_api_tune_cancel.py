@@ -57,5 +57,5 @@ def test_a_tune_request_whose_client_left_is_not_computed(served):
         f.result(timeout=10)
     r = httpx.post(url, json={"filter": "madgwick", "params": {"beta": 0.09}, "recording": rec}, timeout=120)
     assert r.status_code == 200 and r.json()["params"]["beta"] == 0.09
-    assert ("madgwick", fresh, rec) in ev._angles  # (tuning streams Madgwick's angles: no orientations kept)
-    assert ("madgwick", stale, rec) not in ev._angles and ("madgwick", stale, rec) not in ev._orient  # never ran
+    assert ("madgwick", fresh, rec) in ev._tuned  # its answer is kept (its angles are not: streamed, at some samples)
+    assert all(("madgwick", stale, rec) not in kept for kept in (ev._tuned, ev._angles, ev._orient))  # never ran

@@ -248,6 +248,29 @@ def test_traces_are_the_linear_interpolation_of_the_angles(evaluated):
     assert tuned["metrics"]["pointing_rmse_deg"] == before["algorithms"]["madgwick"]["metrics"]["pointing_rmse_deg"]
 
 
+@pytest.mark.parametrize("name", ["madgwick", "gncf", "ekf"])
+def test_a_tune_call_reads_only_the_samples_its_numbers_need(evaluated, name):
+    """A tune call decomposes the joint angles only at the samples its metrics and traces read
+    (Evaluator._tune_samples): for every kind of recording, the same metrics and traces, to the
+    bit, as from the angles at every sample — with far fewer samples decomposed."""
+    ev, _ = evaluated
+    gains = {"madgwick": {"beta": 0.07}, "gncf": {"alpha": 0.6}, "ekf": {"acc_noise": 0.02}}[name]
+    params = make_params(name, gains)
+    for rec in ("repeatability_flat", "repeatability_clenched", "static_grasps", "circular_pointing",
+                "anatomical_calibration"):
+        ev.forget(name, params, rec)
+        tuned = ev.retune(name, gains, rec)
+        assert (name, params, rec) not in ev._angles  # the call kept no angles of its own
+        at, _ = ev._tune_samples(rec)
+        n = ev.glove(rec).t_s.shape[0]
+        assert at.size < 0.75 * n, (rec, at.size, n)
+        full = ev.traces(name, params, rec)  # from the angles at every sample
+        assert tuned["metrics"] == ev.recording_metrics(name, params, rec), rec
+        np.testing.assert_array_equal(tuned["traces"]["imu_deg"], full["imu_deg"])
+        assert tuned["traces"].keys() == full.keys()
+        ev.forget(name, params, rec)
+
+
 def test_concurrent_tune_calls_give_the_sequential_answers(evaluated):
     """Requests tune one evaluator from many threads while the bounded cache evicts: every call
     returns, and with the numbers a call made alone gives."""

@@ -297,6 +297,13 @@ def test_streamed_joint_angles_are_the_bits_of_filter_then_angles(name, method, 
     got = spec(name).streamed_kernel()(p, params, JointPairs.of(sensors, names, rest, method=method))
     assert got.shape == (n, len(names))
     np.testing.assert_array_equal(got, want)
+    # only at some samples (a tune call's): the same bits there; blocks with none, one, several
+    at = np.array([0, 5, 6, 31, 32, 3 * BLOCK + 1, n - 1])
+    np.testing.assert_array_equal(spec(name).streamed_kernel()(p, params, JointPairs.of(sensors, names, rest,
+                                                                                         method=method), at), want[at])
+    for bad in (np.array([3, 3]), np.array([5, 2]), np.array([n]), np.array([-1, 4])):
+        with pytest.raises(ValueError, match="increasing indices"):
+            spec(name).streamed_kernel()(p, params, JointPairs.of(sensors, names, rest, method=method), bad)
     assert np.isnan(got[:, names.index("M_PIP")]).all() and np.isfinite(np.delete(got, names.index("M_PIP"), axis=1)).all()
     with pytest.raises(ValueError, match="params must be"):
         spec(name).streamed_kernel()(p, make_params("gncf" if name == "madgwick" else "madgwick"),
@@ -344,6 +351,9 @@ def test_two_thread_joint_angles_are_the_bits_of_the_fused_kernel(name, mags):
         step(1)  # the other order
         step(0)
     np.testing.assert_array_equal(join([]), want)
+    at = np.array([1, 2, 40, 41, 99, n - 1])  # at some samples only
+    np.testing.assert_array_equal(run_job(lambda: None, pooled=True, cancelled=None, what="test",
+                                          split=two_threads(part, p, params, pairs, at)), want[at])
     assert np.isnan(want[:, names.index("R_PIP")]).all()
     one = prepare_inputs(gyr[:1], acc[:1], mag[:1], rate_hz=200.0, acc_rate_hz=100.0, q0=p.q0[:1])
     assert two_threads(part, one, params, JointPairs.of(sensors[:1], names, rest)) is None  # nothing to cut
@@ -400,3 +410,42 @@ def test_a_split_call_returns_only_when_both_halves_are_done():
     out = run_job(lambda: None, pooled=True, cancelled=None, what="test",
                   split=((step("a"), step("b")), lambda results: results))
     assert out == ["b0", "b1"] and sorted(order[:2]) == [("a", 0), ("a", 1)] and sorted(order[2:]) == [("b", 0), ("b", 1)]
+
+
+def test_a_split_call_keeps_both_threads_through_its_steps():
+    """The steps of a split call run on the two pool threads back to back: a job queued while
+    its first step runs starts only when a half has done its last step (the second steps used to
+    wait in the queue behind such jobs); and a half failing in a later step raises its own error,
+    not the other's broken wait."""
+    import threading
+
+    from handbench import runner
+    from handbench.runner import run_job
+
+    order, lock = [], threading.Lock()
+    others = []
+
+    def note(what):
+        with lock:
+            order.append(what)
+
+    def first(i):
+        if i == 0:  # another call's job arrives while the split runs
+            others.append(runner._pool().submit(note, "other"))
+        note(f"first {i}")
+
+    def second(i):
+        note(f"second {i}")
+
+    run_job(lambda: None, pooled=True, cancelled=None, what="test", split=((first, second), lambda r: r))
+    others[0].result(timeout=10)
+    # the job starts on the first thread a half hands back: after that half's last step (queued
+    # again per step, the second steps waited behind it)
+    assert order.index("other") > min(order.index("second 0"), order.index("second 1")), order
+
+    def failing(i):
+        if i == 1:
+            raise KeyError("half 1, second step")
+
+    with pytest.raises(KeyError, match="half 1, second step"):
+        run_job(lambda: None, pooled=True, cancelled=None, what="test", split=((lambda i: None, failing), lambda r: r))

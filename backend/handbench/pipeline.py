@@ -87,7 +87,7 @@ class Evaluator:
         self._pairs: dict = {}  # recording → its JointPairs
         self._blind_cache: dict = {}  # recording → where its DoFs are not measured (sensor gaps)
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
-        self._tuned: OrderedDict = OrderedDict()  # tune() results kept, oldest first
+        self._tuned: OrderedDict = OrderedDict()  # retune() answers kept (key → answer), oldest first
         self._tuned_lock = threading.Lock()
         self.joint_cpu_s: dict = {}  # (filter, params, recording) → CPU time (s) of its joint angles
         #: OpenSense's placement (:data:`handbench.kinematics.opensense.PLACEMENTS`; bench/joint_methods.py compares them)
@@ -193,35 +193,47 @@ class Evaluator:
         """Joint angles ``(N, DoFs)`` (rad) of one filter run.  A filter with a streamed form
         (:mod:`handbench.fused.madgwick_angles`) whose orientations are not at hand gives them without
         its orientations; ``pooled`` and ``cancelled``: see :meth:`_run`."""
-        import numpy as np
 
-        from handbench.fused import in_turn, two_threads
         from handbench.kinematics.joints import DECOMPOSITIONS, OPENSIM_METHODS, imu_joint_angles
         key = (filter_name, params, rec_id)
         found = self._angles.get(key)
         if found is None:
             streamed = spec(filter_name).streamed_kernel() if self.method in DECOMPOSITIONS else None
             if self.method in OPENSIM_METHODS:
-                found = self._opensense(key, pooled=pooled, cancelled=cancelled)
+                found = self._blinded(rec_id, self._opensense(key, pooled=pooled, cancelled=cancelled))
             elif streamed is not None and key not in self._orient:
-                pairs = self._joint_pairs(rec_id)
-                self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
-                inputs = self.prepared(rec_id)
-                split = None
-                part = spec(filter_name).streamed_part_kernel() if pooled else None
-                if part is not None:  # both cores when the call finds them idle (one slider)
-                    self._warm(f"{filter_name}:streamed_part", rec_id, lambda p: in_turn(two_threads(part, p, params, pairs)))
-                    split = two_threads(part, inputs, params, pairs)
-                found = self._run(lambda: streamed(inputs, params, pairs), pooled=pooled, cancelled=cancelled,
-                                  what=f"{filter_name} on {rec_id}", split=split)
+                found = self._streamed_angles(filter_name, params, rec_id, None, pooled=pooled, cancelled=cancelled)
             else:
                 q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)
-                found = imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names, self.method, self._rest)
-            blind = self._blind(rec_id)
-            if blind is not None:  # a DoF whose sensor was silent for a while is not measured there
-                found = np.where(blind, np.nan, found)
+                found = self._blinded(rec_id, imu_joint_angles(q, self.glove(rec_id).sensors, self.model.joint_names,
+                                                               self.method, self._rest))
             self._angles[key] = found
         return found
+
+    def _blinded(self, rec_id: str, angles, at=None):
+        """``angles`` (at the samples ``at``, or all) with NaN where a DoF's sensor was silent for a
+        while (:meth:`_blind`): it is not measured there."""
+        import numpy as np
+
+        blind = self._blind(rec_id)
+        return angles if blind is None else np.where(blind if at is None else blind[at], np.nan, angles)
+
+    def _streamed_angles(self, filter_name: str, params, rec_id: str, at, *, pooled: bool, cancelled):
+        """A filter's joint angles through its streamed form — at the samples ``at`` only, given
+        (:meth:`_tune_samples`): ``(len(at), DoFs)`` — blind DoFs NaN (:meth:`_blind`)."""
+        from handbench.fused import in_turn, two_threads
+
+        streamed = spec(filter_name).streamed_kernel()
+        pairs = self._joint_pairs(rec_id)
+        self._warm(f"{filter_name}:streamed", rec_id, lambda p: streamed(p, params, pairs))
+        inputs = self.prepared(rec_id)
+        split = None
+        part = spec(filter_name).streamed_part_kernel() if pooled else None
+        if part is not None:  # both cores when the call finds them idle (one slider)
+            self._warm(f"{filter_name}:streamed_part", rec_id, lambda p: in_turn(two_threads(part, p, params, pairs)))
+            split = two_threads(part, inputs, params, pairs, at)
+        return self._blinded(rec_id, self._run(lambda: streamed(inputs, params, pairs, at), pooled=pooled,
+                                               cancelled=cancelled, what=f"{filter_name} on {rec_id}", split=split), at)
 
     def _opensense(self, key, *, pooled: bool, cancelled):
         """One filter run's joint angles by OpenSense (:mod:`handbench.kinematics.opensense`), at
@@ -368,42 +380,86 @@ class Evaluator:
 
     def recording_metrics(self, filter_name: str, params, rec_id: str) -> dict:
         """The metrics one recording contributes (by its kind: :func:`handbench.metrics.paper.recording_metrics`)."""
+        return self._metrics_of(rec_id, self.glove(rec_id).t_s, self.imu_angles(filter_name, params, rec_id))
+
+    def _metrics_of(self, rec_id: str, t_glove, imu) -> dict:
+        """:meth:`recording_metrics` of joint angles ``imu`` at glove times ``t_glove`` — all of the
+        recording's samples, or those :meth:`_tune_samples` keeps (the same numbers)."""
         from handbench.metrics.paper import recording_metrics
-        from handbench.optical.angles import OPTICAL_DOFS
 
         rec = self.session.recording(rec_id)
-        optical = None
-        if rec.kind in ("static_grasps", "circular_pointing"):
-            t_o, opt, _ = self.optical_on_glove_time(rec_id)
-            optical = (t_o, opt, list(OPTICAL_DOFS))
-        return recording_metrics(rec.kind, self.model.joint_names, self.glove(rec_id).t_s,
-                                 self.imu_angles(filter_name, params, rec_id), rec.events, optical)
+        return recording_metrics(rec.kind, self.model.joint_names, t_glove, imu, rec.events, self._metric_optical(rec_id))
+
+    def _metric_optical(self, rec_id: str):
+        """The optical reference the recording's metrics compare with (``(t on the glove's clock,
+        angles, DoFs)``), or None for a kind without one."""
+        from handbench.optical.angles import OPTICAL_DOFS
+
+        if self.session.recording(rec_id).kind not in ("static_grasps", "circular_pointing"):
+            return None
+        t_o, opt, _ = self.optical_on_glove_time(rec_id)
+        return t_o, opt, list(OPTICAL_DOFS)
+
+    def _tune_samples(self, rec_id: str, rate_hz: float = 20.0):
+        """``(at, lo)``: the glove samples a tune call reads — those the recording's metrics read
+        (:func:`handbench.metrics.paper.metric_samples`) and the two around each instant of the
+        traces' grid — and the grid's positions among them (for :func:`lerp_columns`).  Kept per
+        recording."""
+        import numpy as np
+
+        from handbench.metrics.paper import metric_samples
+
+        key = ("tune", rec_id, float(rate_hz))
+        if key not in self._grids:
+            rec = self.session.recording(rec_id)
+            t_g = self.glove(rec_id).t_s
+            optical = self._metric_optical(rec_id)
+            need = metric_samples(rec.kind, t_g, rec.events, None if optical is None else optical[0])
+            _, lo, _, _ = self._trace_grid(rec_id, rate_hz)
+            need[lo] = True
+            need[lo + 1] = True
+            at = np.flatnonzero(need)
+            self._grids[key] = (at, np.searchsorted(at, lo))
+        return self._grids[key]
 
     def retune(self, filter_name: str, overrides: dict[str, object], rec_id: str, *, cancelled=None) -> dict:
         """The live-slider path: one filter with new gains on one recording — its traces and the
-        metrics that recording gives.  Everything else comes from the caches.  The joint angles are
-        one job on the shared pool (split over both its threads when it is idle); with a streamed
-        form the metrics and traces are another, so concurrent calls are served in their order,
-        two at a time, instead of all contending for the interpreter at once.  ``cancelled``: see
-        :meth:`_run`."""
+        metrics that recording gives.  Everything else comes from the caches.  With a streamed
+        form the joint angles are computed only at the samples the metrics and the traces read
+        (:meth:`_tune_samples`: the same numbers as from all of them, tested) and not kept; they are
+        one job on the shared pool (split over both its threads when it is idle), the metrics and
+        traces another, so concurrent calls are served in their order, two at a time, instead of
+        all contending for the interpreter at once.  ``cancelled``: see :meth:`_run`."""
         from handbench.kinematics.joints import DECOMPOSITIONS
 
         params = make_params(filter_name, overrides)
         key = (filter_name, params, rec_id)
+        with self._tuned_lock:
+            found = self._tuned.get(key)
+            if found is not None:  # the slider is back at gains it had a moment ago
+                self._tuned.move_to_end(key)
+                return found
 
-        def result() -> dict:
-            return {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
-                    "traces": self.traces(filter_name, params, rec_id)}
+        if self.method in DECOMPOSITIONS and spec(filter_name).streamed is not None and key not in self._angles:
+            # the angles at the samples the call reads (about half of them), on the pool (on both
+            # of its threads when it is idle: one slider); then the metrics and traces from them
+            at, lo = self._tune_samples(rec_id)
+            imu = self._streamed_angles(filter_name, params, rec_id, at, pooled=True, cancelled=cancelled)
+            t_at = self.glove(rec_id).t_s[at]
 
-        # the angles first, on the pool (on both of its threads when it is idle: one slider)
-        self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
-        if self.method in DECOMPOSITIONS and spec(filter_name).streamed is not None:
+            def result() -> dict:
+                return {"params": asdict(params), "metrics": self._metrics_of(rec_id, t_at, imu),
+                        "traces": self._traces_of(rec_id, imu, lo, 20.0)}
+
             out = self._run(result, pooled=True, cancelled=cancelled, what=f"{filter_name} on {rec_id}")
         else:
-            out = result()
-        # a slider makes many gains: keep the last few, so memory stays bounded (≈ 15 MB each)
+            self.imu_angles(filter_name, params, rec_id, pooled=True, cancelled=cancelled)
+            out = {"params": asdict(params), "metrics": self.recording_metrics(filter_name, params, rec_id),
+                   "traces": self.traces(filter_name, params, rec_id)}
+        # a slider makes many gains: keep the last few answers (and what the ones without a streamed
+        # form computed), so memory stays bounded (≈ 0.5 MB an answer, ≈ 15 MB orientations)
         with self._tuned_lock:  # tune calls run side by side (one thread per request)
-            self._tuned[key] = None
+            self._tuned[key] = out
             self._tuned.move_to_end(key)
             while len(self._tuned) > _TUNE_KEEP:
                 old, _ = self._tuned.popitem(last=False)
@@ -416,6 +472,8 @@ class Evaluator:
     def forget(self, filter_name: str, params, rec_id: str) -> None:
         """Drop one filter run's orientations and angles (a gain sweep keeps memory flat); the
         paper's gains stay, as evaluate() and the synchronisation use them."""
+        with self._tuned_lock:
+            self._tuned.pop((filter_name, params, rec_id), None)
         if params != make_params(filter_name):
             self._orient.pop((filter_name, params, rec_id), None)
             self._angles.pop((filter_name, params, rec_id), None)
@@ -427,14 +485,19 @@ class Evaluator:
         (T, optical DoFs; NaN outside the VICON recording or where markers were hidden).
         Linear interpolation; the grid and the optical part do not depend on the filter and are
         kept per recording."""
+        _, lo, _, _ = self._trace_grid(rec_id, rate_hz)
+        return self._traces_of(rec_id, self.imu_angles(filter_name, params, rec_id), lo, rate_hz)
+
+    def _traces_of(self, rec_id: str, imu, lo, rate_hz: float) -> dict:
+        """:meth:`traces` of joint angles ``imu`` (all samples, or those :meth:`_tune_samples`
+        keeps), ``lo`` the grid's positions among them."""
         import numpy as np
 
         from handbench.kinematics.resample import lerp_columns
 
-        t, lo, w, optical = self._trace_grid(rec_id, rate_hz)
-        dof_major = self.imu_angles(filter_name, params, rec_id).T  # the angles' own layout (a view)
+        t, _, w, optical = self._trace_grid(rec_id, rate_hz)
         doc = {"t0_s": float(t[0]), "rate_hz": float(rate_hz), "t_s": t, "dofs": list(self.model.joint_names),
-               "imu_deg": lerp_columns(dof_major, lo, w, scale=180.0 / np.pi).T}
+               "imu_deg": lerp_columns(imu.T, lo, w, scale=180.0 / np.pi).T}  # the angles' own layout (a view)
         doc.update(optical)
         return doc
 

@@ -53,8 +53,8 @@ def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bo
             split: tuple[Callable[[int], Any] | Sequence[Callable[[int], Any]], Callable[[list], Any]] | None = None):
     """``work()`` here, or on the shared two-thread pool (the live-tuning path).  ``split``, given,
     is ``(steps, join)``: a function ``(half) → result`` over two halves — or a sequence of such
-    steps, each run on both halves after the one before has finished — and a join of the last
-    step's two results: a call that finds the pool idle uses both threads (one slider, the
+    steps, each run on both halves after the one before has finished on both (:func:`_two_halves`)
+    — and a join of the last step's two results: a call that finds the pool idle uses both threads (one slider, the
     fastest answer); one that finds other calls running takes one thread, so that under load no
     CPU goes into splitting and joining and the calls wait their turn instead of all slowing down
     together.  Two split calls never overlap (each is the only one in flight when it starts), so
@@ -74,16 +74,45 @@ def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bo
         _IN_FLIGHT[0] += 1
     try:
         if alone and split is not None:
-            steps, join = split
-            results: list = []
-            for step in (steps if isinstance(steps, (list, tuple)) else (steps,)):
-                halves = [_pool().submit(checked(step), i) for i in (0, 1)]
-                # both halves finished before anything is raised: a half still running when the
-                # other failed would otherwise outlive this call and overlap the next split
-                wait(halves)
-                results = [h.result() for h in halves]
-            return join(results)
+            return _two_halves(split, checked)
         return _pool().submit(checked(work)).result()
     finally:
         with _IN_FLIGHT_LOCK:
             _IN_FLIGHT[0] -= 1
+
+
+def _two_halves(split, checked):
+    """A split call on both pool threads: each thread runs every step on its half, the two
+    meeting at a barrier between steps — so a step never waits in the pool's queue behind calls
+    that arrived during the one before (queued again per step, a split call's later step waited
+    for all of them: the tail of bench/api.py's 10 clients).  Both halves are finished before
+    anything is raised (a half still running would outlive the call and overlap the next split's
+    buffers); a half that fails breaks the barrier, and its own error is raised, not the other's
+    broken wait."""
+    steps, join = split
+    steps = tuple(steps) if isinstance(steps, (list, tuple)) else (steps,)
+    barrier = threading.Barrier(2, timeout=_BARRIER_S)
+
+    def half(i):
+        out = None
+        try:
+            for k, step in enumerate(steps):
+                if k:
+                    barrier.wait()  # the other half has finished the step before
+                out = checked(step)(i)
+        except BaseException:
+            barrier.abort()
+            raise
+        return out
+
+    halves = [_pool().submit(half, i) for i in (0, 1)]
+    wait(halves)
+    errors = [h.exception() for h in halves if h.exception() is not None]
+    if errors:
+        raise next((e for e in errors if not isinstance(e, threading.BrokenBarrierError)), errors[0])
+    return join([h.result() for h in halves])
+
+
+#: a split's halves wait this long for each other at most (they start together on an idle pool;
+#: one waits only while a call that slipped in between them finishes)
+_BARRIER_S = 120.0

@@ -3,6 +3,7 @@ first start."""
 
 from __future__ import annotations
 
+import gc
 import hmac
 import json
 import logging
@@ -72,6 +73,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except Exception:  # a kernel that fails here fails on first use too, with its own message
             log.exception("compiling the live path's kernels at start-up failed")
         finally:
+            # start-up's objects (modules, the app, numba's dispatchers: ≈ 250,000) left out of the
+            # collector's full passes, which stop every thread: over them a pass took 60–100 ms here,
+            # every tune call in flight waiting (bench/api.py's p95)
+            gc.collect()
+            gc.freeze()
             warm.set()
 
     app.state.warm = warm

@@ -26,6 +26,7 @@ neighbours, so the bits are the same: tests/test_filter_lanes.py).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -35,7 +36,7 @@ from numba import njit
 from handbench.filters._common import Prepared
 
 __all__ = ["W", "BLOCK", "CAP", "MAX_SENSORS", "Lanes", "Part", "lane_sources", "lanes", "lane_parts", "lay_out",
-           "runs", "store_block"]
+           "runs", "sample_blocks", "store_block"]
 
 W = 4  # lanes per vector (AVX2: four float64)
 BLOCK = 32  # gyro steps per block: a block's lane-major quaternions stay in the L1 cache
@@ -154,15 +155,36 @@ def lane_parts(p: Prepared) -> tuple[Part, Part] | None:
     return p.derived("lane_parts", make)
 
 
+def sample_blocks(n: int, at: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(at, starts)`` for a kernel that keeps only some of its ``n`` steps' results: ``at`` the
+    steps kept (sorted, each once; default all), ``starts[b] … starts[b + 1] - 1`` the entries of
+    ``at`` in block ``b`` (of :data:`BLOCK` steps).  ``ValueError`` for steps out of order or range."""
+    if at is None:
+        return _every_sample(n)
+    else:
+        at = np.ascontiguousarray(at, dtype=np.int64)
+        if at.ndim != 1 or (at.size and (at[0] < 0 or at[-1] >= n)) or np.any(at[1:] <= at[:-1]):
+            raise ValueError(f"the samples to keep must be increasing indices below {n}")
+    bounds = np.minimum(np.arange(-(-n // BLOCK) + 1, dtype=np.int64) * BLOCK, n)  # each block's first step, and n
+    return at, np.searchsorted(at, bounds).astype(np.int64)
+
+
+@functools.lru_cache(maxsize=16)
+def _every_sample(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return sample_blocks(n, np.arange(n, dtype=np.int64))  # shared by every call (not written to: numba
+    # compiles a read-only array as a type of its own)
+
+
 @njit(cache=True, nogil=True, inline="always")
-def store_block(qb, i0, i1, sens, lane, q):  # pragma: no cover - compiled
-    """A block of lane-major quaternions ``qb`` (steps ``i0 … i1-1``, (B, 4, L)) into the
-    component-major rows ``q[sens[s], :, i0:i1]`` of the sensors at lanes ``lane[s]``."""
+def store_block(qb, i0, at, k0, k1, off, sens, lane, q):  # pragma: no cover - compiled
+    """Of a block of lane-major quaternions ``qb`` (steps from ``i0``, (B, 4, L)), the steps
+    ``at[k0:k1]`` into the component-major columns ``q[sens[s], :, k0 - off:k1 - off]`` of the
+    sensors at lanes ``lane[s]``."""
     for s in range(sens.shape[0]):
         r, ln = sens[s], lane[s]
         for j in range(4):
-            for i in range(i1 - i0):
-                q[r, j, i0 + i] = qb[i, j, ln]
+            for k in range(k0, k1):
+                q[r, j, k - off] = qb[at[k] - i0, j, ln]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

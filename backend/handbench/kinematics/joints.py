@@ -100,7 +100,7 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     r = np.array([1.0, 0.0, 0.0, 0.0]) if rest is None else np.asarray(rest, dtype=np.float64).reshape(4)
     out = np.empty((2, qs.shape[2]))
     _joint_angles(qs, np.array([0]), np.array([1]), r[None], np.array([0]), np.array([1 if abduction else -1]),
-                  np.array([mode], dtype=np.int64), out)
+                  np.array([mode], dtype=np.int64), out, qs.shape[2])
     return out[0].reshape(shape), out[1].reshape(shape) if abduction else None
 
 
@@ -161,10 +161,10 @@ def _tilt_flexion(pw, px, py, pz, bw, bx, by, bz, rc, rs):  # pragma: no cover -
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pair(a, b, r, fo, ao, rotated, abduction, mode):  # pragma: no cover - compiled
-    """One segment pair over all samples; ``rotated``, ``abduction`` and ``mode`` are constants at
-    every call, so each combination is compiled without their branches."""
-    for i in range(a.shape[1]):
+def _pair(a, b, r, fo, ao, rotated, abduction, mode, m):  # pragma: no cover - compiled
+    """One segment pair over the first ``m`` samples; ``rotated``, ``abduction`` and ``mode`` are
+    constants at every call, so each combination is compiled without their branches."""
+    for i in range(m):
         pw, px, py, pz = a[0, i], a[1, i], a[2, i], a[3, i]
         if rotated:
             pw, px, py, pz = _times(pw, px, py, pz, r[0], r[1], r[2], r[3])
@@ -175,16 +175,17 @@ def _pair(a, b, r, fo, ao, rotated, abduction, mode):  # pragma: no cover - comp
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _moded(a, b, r, fo, ao, rotated, abduction, mode):  # pragma: no cover - compiled
+def _moded(a, b, r, fo, ao, rotated, abduction, mode, m):  # pragma: no cover - compiled
     if mode == TILTS:
-        _pair(a, b, r, fo, ao, rotated, abduction, TILTS)
+        _pair(a, b, r, fo, ao, rotated, abduction, TILTS, m)
     else:
-        _pair(a, b, r, fo, ao, rotated, abduction, RELATIVE)
+        _pair(a, b, r, fo, ao, rotated, abduction, RELATIVE, m)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma: no cover - compiled
-    """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``.
+def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, mode, out, m):  # pragma: no cover - compiled
+    """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``,
+    for the first ``m`` samples.
     ``qs`` is component-major ``(S, 4, N)`` and ``out`` DoF-major, so every load and store in the
     inner loop has unit stride and the loop vectorises.  (An offset into ``out`` stops the
     vectorisation: 2.3× slower.)  A pair without a rest rotation skips the product with the
@@ -200,13 +201,13 @@ def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, mode, out):  # pragma
         rotated = not (r[0] == 1.0 and r[1] == 0.0 and r[2] == 0.0 and r[3] == 0.0)
         if abd_row[k] >= 0:
             if rotated:
-                _moded(a, b, r, fo, ao, True, True, md)
+                _moded(a, b, r, fo, ao, True, True, md, m)
             else:
-                _moded(a, b, r, fo, ao, False, True, md)
+                _moded(a, b, r, fo, ao, False, True, md, m)
         elif rotated:
-            _moded(a, b, r, fo, ao, True, False, md)
+            _moded(a, b, r, fo, ao, True, False, md, m)
         else:
-            _moded(a, b, r, fo, ao, False, False, md)
+            _moded(a, b, r, fo, ao, False, False, md, m)
 
 
 def aligned_initial_orientations(acc0: np.ndarray, mag0: np.ndarray, references) -> np.ndarray:
@@ -299,7 +300,7 @@ class JointPairs:
 
     def compute(self, qs: np.ndarray, out: np.ndarray) -> None:
         """The angles of component-major orientations ``qs`` (S, 4, N) into ``out``."""
-        _joint_angles(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, self.mode, out)
+        _joint_angles(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, self.mode, out, qs.shape[2])
 
     def halves(self) -> tuple[JointPairs, JointPairs]:
         """The pairs in two alternating halves, whose angles two threads compute side by side

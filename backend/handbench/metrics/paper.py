@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["phase_means", "repeatability", "static_errors", "rmse", "recording_metrics", "PAPER_EXCLUDED_GRASPS"]
+__all__ = ["phase_means", "repeatability", "static_errors", "rmse", "recording_metrics", "metric_samples",
+           "PAPER_EXCLUDED_GRASPS"]
 
 PAPER_EXCLUDED_GRASPS = ("hook_bag", "power_hammer")
 
@@ -99,6 +100,32 @@ def rmse(a: np.ndarray, b: np.ndarray) -> float:
     if d.size == 0:
         raise ValueError("no overlapping finite samples for the RMSE")
     return float(np.sqrt(np.mean(d * d)))
+
+
+def metric_samples(kind: str, t_glove: np.ndarray, events, t_optical: np.ndarray | None = None) -> np.ndarray:
+    """Which IMU samples :func:`recording_metrics` reads for a recording of ``kind``: ``(N,)`` bool.
+    Given only those (``t_glove[m]``, ``imu[m]``) it returns the same numbers — every sample of
+    each phase it averages (repeatability, static grasps), and for the pointing the two glove
+    samples around each optical instant of a trial (its interpolation); all of them for glove
+    times that are not increasing; none for a kind without metrics."""
+    t = np.asarray(t_glove, dtype=np.float64)
+    need = np.zeros(t.shape[0], dtype=bool)
+    if kind in ("repeatability_flat", "repeatability_clenched", "static_grasps"):
+        name = {"repeatability_flat": "flat", "repeatability_clenched": "clenched", "static_grasps": "grasp"}[kind]
+        for e in events:  # phase_means trims its phases: the whole phase is more than it reads
+            if e.name == name and not (kind == "static_grasps" and e.label in PAPER_EXCLUDED_GRASPS):
+                need |= (t >= e.start_s) & (t <= e.end_s)
+    elif kind == "circular_pointing" and t.shape[0]:
+        if not np.all(t[1:] > t[:-1]):
+            need[:] = True
+            return need
+        t_o = np.asarray(t_optical, dtype=np.float64)
+        for e in events:
+            if e.name == "trial":
+                lo = np.searchsorted(t, t_o[(t_o >= e.start_s) & (t_o <= e.end_s)], side="right") - 1
+                need[np.clip(lo, 0, t.shape[0] - 1)] = True
+                need[np.clip(lo + 1, 0, t.shape[0] - 1)] = True
+    return need
 
 
 def recording_metrics(kind: str, joint_names, t_glove: np.ndarray, imu: np.ndarray, events,
