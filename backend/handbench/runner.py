@@ -54,10 +54,10 @@ def run_job(work: Callable[[], Any], *, pooled: bool, cancelled: Callable[[], bo
     """``work()`` here, or on the shared two-thread pool (the live-tuning path).  ``split``, given,
     is ``(steps, join)``: a function ``(half) → result`` over two halves — or a sequence of such
     steps, each run on both halves after the one before has finished on both (:func:`_two_halves`)
-    — and a join of the last step's two results: a call that finds the pool idle uses both threads (one slider, the
-    fastest answer); one that finds other calls running takes one thread, so that under load no
-    CPU goes into splitting and joining and the calls wait their turn instead of all slowing down
-    together.  Two split calls never overlap (each is the only one in flight when it starts), so
+    — and a join of the last step's two results.  A call that finds the pool idle uses both
+    threads (one slider, the fastest answer); one that finds other calls running takes one
+    thread, so that under load no CPU goes into splitting and joining and the calls wait their
+    turn instead of all slowing down together.  Two split calls never overlap (each is the only one in flight when it starts), so
     a split's steps may share a buffer between calls.  ``cancelled()``, checked when the work's
     (or each step's) turn comes, true: raise :class:`Cancelled` instead of doing it."""
     def checked(fn):
