@@ -107,7 +107,8 @@ def metric_samples(kind: str, t_glove: np.ndarray, events, t_optical: np.ndarray
     Given only those (``t_glove[m]``, ``imu[m]``) it returns the same numbers — every sample of
     each phase it averages (repeatability, static grasps), and for the pointing the two glove
     samples around each optical instant of a trial (its interpolation); all of them for glove
-    times that are not increasing; none for a kind without metrics."""
+    times that are not increasing; none for a kind without metrics (or a pointing without its
+    optical instants)."""
     t = np.asarray(t_glove, dtype=np.float64)
     need = np.zeros(t.shape[0], dtype=bool)
     if kind in ("repeatability_flat", "repeatability_clenched", "static_grasps"):
@@ -115,7 +116,7 @@ def metric_samples(kind: str, t_glove: np.ndarray, events, t_optical: np.ndarray
         for e in events:  # phase_means trims its phases: the whole phase is more than it reads
             if e.name == name and not (kind == "static_grasps" and e.label in PAPER_EXCLUDED_GRASPS):
                 need |= (t >= e.start_s) & (t <= e.end_s)
-    elif kind == "circular_pointing" and t.shape[0]:
+    elif kind == "circular_pointing" and t.shape[0] and t_optical is not None:
         if not np.all(t[1:] > t[:-1]):
             need[:] = True
             return need
