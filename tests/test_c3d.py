@@ -355,6 +355,7 @@ def test_hostile_files_are_a_value_error_saying_what_is_wrong(tmp_path, good, ca
     make, message = HOSTILE[case]
     path = tmp_path / "h.c3d"
     path.write_bytes(make(good))
+    read_c3d_many([path])  # once before measuring: a first import or child process of this process is not the file's
     tracemalloc.start()
     try:
         out = read_c3d_many([path])[0]
