@@ -66,8 +66,11 @@ export const Plot = memo(function Plot({ fig, testId, cursor, height = 320, defe
         // a tune's new series alone, on axes with ranges of their own: moved by a zero-length
         // animation without a redraw — plotly recomputes and redraws those traces only, not the
         // axes, legend and annotations a restyle redraws (Chromium, the sample: 13 ms vs 41 ms)
+        // (plotly rejects an animation's promise, with no reason, when a newer one interrupts it:
+        // the newer one shows the newer series, so that is no error)
         return P.animate(el, { data: how.y.map((y) => ({ y })), traces: how.traces },
-          { transition: { duration: 0 }, frame: { duration: 0, redraw: false }, mode: "immediate" }).then(() => el);
+          { transition: { duration: 0 }, frame: { duration: 0, redraw: false }, mode: "immediate" })
+          .then(() => el, () => null);
       }
       // autoranged axes follow new values: a restyle of those y (the rest of the layout as drawn)
       if (how.kind === "restyle") return P.restyle(el, { y: how.y }, how.traces);
