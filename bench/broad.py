@@ -38,9 +38,12 @@ COPIES = 5  # 6 trials × 5 = 30
 
 #: the breakdown, in a process of its own (so the import is a first import); prints one JSON line
 BREAKDOWN = r"""
-import json, sys, time
+import gc, json, sys, time
 t0 = time.perf_counter()
+gc.disable()  # as the command's process does (handbench.__main__)
 import handbench.cli  # what `handbench broad` imports before it starts
+gc.freeze()
+gc.enable()
 t1 = time.perf_counter()
 import numpy as np
 from handbench.benchmarks.broad import broad_errors, broad_initial_state

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import sys
 from collections.abc import Sequence
@@ -607,5 +608,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+if __name__ == "__main__":  # pragma: no cover - python -m handbench.cli (the console script: handbench.__main__)
+    _code = main()
+    gc.freeze()  # the interpreter's teardown without a last pass over every object (handbench.__main__)
+    sys.exit(_code)

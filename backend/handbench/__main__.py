@@ -1,0 +1,41 @@
+"""The ``handbench`` command's process (its console script, and ``python -m handbench``).
+
+:func:`handbench.cli.main` does the work; this keeps Python's cyclic garbage collector out of the
+process's start-up and exit.  The command line's imports (numba, numpy, scipy, handbench: ≈ 200,000
+objects, none of them garbage) and numba's first dispatches allocate enough to trigger the
+collector's passes, each over everything allocated so far, and at exit the interpreter runs one
+more over every object left.  Measured on ``handbench broad`` over 30 BROAD trials (2-core
+machine, medians of 7): 1.66 s as it was; 1.53 s with the objects frozen before exit; 1.46 s with
+the collector also paused during the imports and their objects frozen after them (``gc.freeze``:
+never traversed again, still freed by reference counting).  Nothing is left uncollected that the
+command made and dropped while it ran: the collector is on for all of it.
+"""
+
+from __future__ import annotations
+
+import gc
+import sys
+from collections.abc import Sequence
+
+__all__ = ["run"]
+
+
+def run(argv: Sequence[str] | None = None) -> None:
+    """Parse ``argv`` (default: the process's arguments), run the command, exit with its code."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        from handbench.cli import main  # imports every module a command's parser names
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
+    code = main(argv)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.freeze()  # what is left is freed by the interpreter's teardown, without a last full pass
+    sys.exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()
