@@ -82,6 +82,21 @@ def test_hostile_uploads(client, original, tmp_path):
     r = client.post("/api/imports", files=[("files", ("g/a.csv", row.encode(), "text/csv")),
                                            ("files", ("g/a.csv", row.encode(), "text/csv"))])
     assert r.status_code == 422 and "sent twice" in r.json()["message"]
+    for order in (1, -1):  # a name that is a file and a folder of another (the file system refuses one)
+        pair = [("files", ("S1/a.csv", row.encode(), "text/csv")), ("files", ("S1/a.csv/H_IM.csv", row.encode(), "text/csv"))]
+        r = client.post("/api/imports", files=pair[::order])
+        assert r.status_code == 422 and r.json() == {"code": "unsafe_path", "field": "files",
+                                                     "message": "'a.csv' is both a file and a folder"}, r.text
+    # more values than one table may hold (bounded before the values are parsed): the table's
+    # lines (41 newlines + 1) × 7 columns against a limit of 200
+    import handbench.io.limits as limits
+
+    old_limit, limits.MAX_TABLE_VALUES = limits.MAX_TABLE_VALUES, 200
+    try:
+        r = client.post("/api/imports", files=[("files", ("S1/static_grasps/H_IM.csv", row.encode(), "text/csv"))])
+    finally:
+        limits.MAX_TABLE_VALUES = old_limit
+    assert r.status_code == 422 and "42 rows × 7 columns: more than the 200 values" in r.json()["message"], r.text
     r = client.post("/api/imports", files=[("files", ("g/readme.md", b"# hi", "text/plain"))])
     assert r.status_code == 422 and "no .csv, .tsv, .txt or .c3d" in r.json()["message"]
     broken = row.replace("\n5,", "\n5x,", 1).replace("0.05,5,", "0.05,5°,")

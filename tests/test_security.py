@@ -143,6 +143,96 @@ def test_error_messages_name_the_users_file_not_the_servers_paths(client):
     assert data_dir not in r.text and "/tmp" not in r.text
 
 
+# ---- what an upload may make the service hold -------------------------------------------------
+def test_a_member_that_inflates_like_a_zip_bomb_is_refused_as_it_streams(client, stored):
+    """A 40 MB CSV of "0" rows deflates ≈ 1000× (the audit's 195 kB upload was 200 MB of CSV and
+    3.4 GB of memory to parse): extraction stops at 100× its compressed size."""
+    from handbench.io.archive import MAX_RATIO, RATIO_FREE_BYTES
+
+    man = sample_manifest()
+    man["recordings"][0]["glove"] = "glove/bomb.csv"
+    rows = b"t_s\n" + b"0\n" * (20 * 1024**2)
+    data = manifest_zip(man, {"glove/bomb.csv": rows})
+    assert len(data) < 100 * 1024 and len(rows) > RATIO_FREE_BYTES
+    r = upload(client, data)
+    assert r.status_code == 422, r.text
+    assert r.json()["message"].startswith(f"s.zip: S/glove/bomb.csv: expands more than {MAX_RATIO}× its compressed size")
+    # a real recording deflates ≈ 3× (CSV) or not at all (Parquet): the sample is stored as it was
+    assert client.get(f"/api/sessions/{stored[0]}").status_code == 200
+
+
+def test_an_oversized_manifest_is_refused_before_it_is_inflated(client, monkeypatch):
+    import handbench.io.archive as archive
+
+    inflated = []
+    real = archive._extract
+    monkeypatch.setattr(archive, "_extract", lambda z, info, *a: inflated.append(info.filename) or real(z, info, *a))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("S/session.json", b" " * (5 * 1024**2) + b"{}")
+    r = upload(client, buf.getvalue())
+    assert r.status_code == 422 and "a manifest may have at most 4 MiB" in r.json()["message"], r.text
+    assert inflated == []
+
+
+def test_the_entry_count_is_read_from_the_end_record_before_the_directory_is_parsed(client, tmp_path):
+    from handbench.io.archive import MAX_MEMBERS, _declared_entries
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for i in range(MAX_MEMBERS + 1):
+            z.writestr(f"S/{i}", b"")
+    r = upload(client, buf.getvalue())
+    assert r.status_code == 422 and r.json()["message"] == f"s.zip: entries: {MAX_MEMBERS + 1} entries; at most {MAX_MEMBERS}"
+    # more than 65,535 entries: the count is in the Zip64 record (zipfile writes one past 0xFFFF)
+    path = tmp_path / "many.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for i in range(0x10000 + 3):
+            z.writestr(str(i), b"")
+    assert _declared_entries(path) == 0x10000 + 3
+    path.write_bytes(b"not a zip")
+    assert _declared_entries(path) is None
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_a_table_with_more_values_than_one_may_hold_is_refused_before_it_is_parsed(client, monkeypatch, fmt):
+    """The values (rows × columns) are bounded from the header and the row count: a 3.9 kB Parquet
+    file declaring 150 million rows took 2.45 GB to read."""
+    import pandas as pd
+
+    import handbench.io.limits as limits
+    import handbench.io.session as session
+
+    # the limit itself: the paper's recordings (126 s, 18 sensors) far below it, the audit's file above
+    assert limits.too_many_values(25_201, 163) is None and limits.too_many_values(150_000_000, 1)
+    name = "glove/repeatability_flat"
+    table = pd.read_parquet(SAMPLE_SESSION / f"{name}.parquet")
+    blob = io.BytesIO()
+    table.to_parquet(blob) if fmt == "parquet" else blob.write(table.to_csv(index=False).encode())
+    man = sample_manifest()
+    rec = next(r for r in man["recordings"] if r["glove"] == f"{name}.parquet")
+    rec["glove"] = f"{name}.{fmt}"
+    monkeypatch.setattr(limits, "MAX_TABLE_VALUES", table.size - 1)
+    parsed = []
+    real = session._read_table
+    monkeypatch.setattr(session, "_read_table", lambda path: parsed.append(path.name) or real(path))
+    r = upload(client, manifest_zip(man, {f"{name}.{fmt}": blob.getvalue()}))
+    rows = len(table) + (2 if fmt == "csv" else 0)  # a CSV's lines: the header's and the last newline's
+    assert r.status_code == 422, r.text
+    assert (f"{name}.{fmt}: file: {rows:,} rows × {table.shape[1]} columns: more than the {table.size - 1:,} values"
+            in r.json()["message"]), r.text
+    assert f"repeatability_flat.{fmt}" not in parsed
+
+
+def test_an_unexpected_error_carries_the_security_headers(tmp_path, monkeypatch):
+    app = create_app(Settings(data_dir=tmp_path, import_sample=False))
+    with TestClient(app, base_url="http://localhost", raise_server_exceptions=False) as c:
+        monkeypatch.setattr(app.state.store, "session", lambda sid: 1 / 0)
+        r = c.get("/api/sessions/abc")
+    assert r.status_code == 500 and r.json()["code"] == "internal_error"
+    assert r.headers["x-content-type-options"] == "nosniff" and "default-src 'none'" in r.headers["content-security-policy"]
+
+
 # ---- Host and cross-site requests ---------------------------------------------------------------
 def test_host_allow_list(client):
     assert client.get("/api/health").status_code == 200  # Host: localhost

@@ -63,6 +63,8 @@ def install_error_handlers(app: FastAPI) -> None:
         # the last resort: a bug.  The client gets a reference, the log the traceback; no internals leave.
         ref = uuid.uuid4().hex[:10]
         log.error("unexpected error %s on %s %s", ref, request.method, request.url.path, exc_info=e)
+        from handbench.api.security import error_headers
+
         return JSONResponse(status_code=500, content=ErrorBody(
             code="internal_error", message=f"unexpected error (reference {ref}); the server's log has the details"
-        ).model_dump())
+        ).model_dump(), headers=error_headers())

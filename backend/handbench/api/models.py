@@ -236,7 +236,7 @@ class ViewerRequest(BaseModel):
     recording: str
     filters: list[FilterName] = Field(default_factory=lambda: list(_ALL), min_length=1,
                                       description="one hand per filter (and the optical reference)")
-    t_s: float = Field(0.0, ge=0, description="glove time to show, s")
+    t_s: float = Field(0.0, ge=0, allow_inf_nan=False, description="glove time to show, s")
     layout: Literal["side_by_side", "overlay"] = "side_by_side"
     overrides: dict[FilterName, dict[str, float | bool | int]] = Field(
         default_factory=dict, description="gains per filter for its hand (default: the paper's)")
@@ -244,7 +244,7 @@ class ViewerRequest(BaseModel):
 
 
 class ViewerUpdate(BaseModel):
-    t_s: float | None = Field(None, ge=0, description="seek to this glove time, s")
+    t_s: float | None = Field(None, ge=0, allow_inf_nan=False, description="seek to this glove time, s")
     layout: Literal["side_by_side", "overlay"] | None = None
 
 

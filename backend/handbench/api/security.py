@@ -28,7 +28,7 @@ import ipaddress
 import json
 from urllib.parse import parse_qsl, urlsplit
 
-__all__ = ["Guard", "LOOPBACK_HOSTS", "allowed_hosts", "is_loopback"]
+__all__ = ["Guard", "LOOPBACK_HOSTS", "allowed_hosts", "error_headers", "is_loopback"]
 
 LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
 _UNSAFE = {"POST", "PUT", "PATCH", "DELETE"}
@@ -127,7 +127,7 @@ class Guard:
                 else f"a request body larger than {self.max_body // 1024} KiB")
         declared = headers.get("content-length")
         if declared is not None:
-            if not declared.isdigit():
+            if not (declared.isascii() and declared.isdigit()):  # int() takes "²" and "١" too
                 return await _send_error(send, 400, "invalid_header", "Content-Length is not a number")
             if int(declared) > limit:
                 return await _send_error(send, 413, "too_large", f"{what} is refused (HANDBENCH_MAX_UPLOAD_MB / "
@@ -229,6 +229,13 @@ def _with_security_headers(raw: list, csp: str, *, revalidated_page: bool = Fals
         extra.append((b"x-frame-options", b"SAMEORIGIN" if csp is not _CSP_DASHBOARD else b"DENY"))
     out += [(k, v) for k, v in extra if k not in have]
     return out
+
+
+def error_headers() -> dict[str, str]:
+    """The security headers of a JSON answer, for the one answer that does not pass through
+    :class:`Guard`: the last-resort 500 (Starlette sends it from outside every middleware)."""
+    return {k.decode(): v.decode() for k, v in _with_security_headers([(b"content-type", b"application/json")],
+                                                                       _CSP_OTHER) if k != b"content-type"}
 
 
 async def _send_error(send, status: int, code: str, message: str) -> None:

@@ -5,13 +5,16 @@ A zip's headers are the sender's claims: sizes, names, compression and flags may
 * member names are checked before anything is written — no absolute path, drive, ``..``, NUL or
   backslash; each part at most :data:`MAX_PART_BYTES` bytes, at most :data:`MAX_DEPTH` folders
   deep; no name given twice, and no name that is both a file and a folder;
-* at most :data:`MAX_MEMBERS` entries; encrypted members and compression methods other than
+* at most :data:`MAX_MEMBERS` entries — counted from the archive's end record before its central
+  directory is parsed (a million empty entries took 7 s and 680 MB to parse); encrypted members and compression methods other than
   stored / deflate / bzip2 / LZMA are refused with their name;
 * only ``session.json`` (the shallowest one) and the files it names are extracted — everything
   else in the archive is never decompressed, so junk members and zip bombs beside the session
   cost nothing;
-* what is extracted is counted as it streams, against the member's declared size and the
-  :data:`MAX_EXTRACT_BYTES` total, never trusting the headers; a corrupt stream or a bad CRC is
+* what is extracted is counted as it streams, against the member's declared size, the
+  :data:`MAX_EXTRACT_BYTES` total and :data:`MAX_RATIO` times the member's compressed size (past
+  :data:`RATIO_FREE_BYTES`), never trusting the headers; ``session.json`` is refused past
+  ``MAX_MANIFEST_BYTES`` before a byte of it is inflated; a corrupt stream or a bad CRC is
   reported with the member's name.
 
 Every problem is a :class:`~handbench.io.session.SessionIssue` naming the archive as the user
@@ -24,13 +27,20 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
-__all__ = ["MAX_DEPTH", "MAX_EXTRACT_BYTES", "MAX_MEMBERS", "MAX_PART_BYTES", "ArchiveError", "check_name",
-           "extract_session", "short_name"]
+__all__ = ["MAX_DEPTH", "MAX_EXTRACT_BYTES", "MAX_MEMBERS", "MAX_PART_BYTES", "MAX_RATIO", "ArchiveError",
+           "check_name", "extract_session", "file_and_folder", "short_name"]
 
 MAX_MEMBERS = 2000
 MAX_DEPTH = 8
 MAX_PART_BYTES = 200
 MAX_EXTRACT_BYTES = 2 * 1024**3
+#: a member may expand at most this many times its compressed size (past :data:`RATIO_FREE_BYTES`):
+#: a recording's tables deflate 1.1× (Parquet) to 3× (CSV) — the simulator's sessions, measured —
+#: and even a table of zeros in a glove's layout 100–210×, where a zip bomb's rows of "0" deflate
+#: 1000× (a 195 kB upload was 200 MB of CSV and 3.4 GB of memory to parse).  Apache POI's
+#: ZipSecureFile refuses the same ratio by default (its minimum inflate ratio, 0.01).
+MAX_RATIO = 100
+RATIO_FREE_BYTES = 16 * 1024**2
 _METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
 _CHUNK = 1 << 20
 
@@ -70,6 +80,38 @@ def short_name(name: str) -> str:
     return name if len(name) <= 80 else name[:60] + "…" + name[-10:]
 
 
+def file_and_folder(names) -> str | None:
+    """A name among the normalised relative paths ``names`` that is also another's folder, or None."""
+    names = set(names)
+    folders = {n[:i] for n in names for i in range(len(n)) if n[i] == "/"}
+    clash = sorted(folders & names)
+    return clash[0] if clash else None
+
+
+def _declared_entries(path: Path) -> int | None:
+    """How many entries the zip's end-of-central-directory record (or its Zip64 one) declares, read
+    before the central directory is parsed; None when there is no such record (not a zip)."""
+    import struct
+
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        size = f.tell()
+        tail_at = max(0, size - (22 + 0xFFFF))  # the record and its comment of at most 64 KiB
+        f.seek(tail_at)
+        tail = f.read()
+        at = tail.rfind(b"PK\x05\x06")
+        if at < 0 or len(tail) - at < 22:
+            return None
+        count = struct.unpack_from("<H", tail, at + 10)[0]
+        loc = at - 20  # a Zip64 locator sits right before the record
+        if count == 0xFFFF and loc >= 0 and tail[loc:loc + 4] == b"PK\x06\x07":
+            f.seek(struct.unpack_from("<Q", tail, loc + 8)[0])
+            rec = f.read(56)
+            if len(rec) == 56 and rec[:4] == b"PK\x06\x06":
+                count = struct.unpack_from("<Q", rec, 32)[0]
+        return count
+
+
 def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
     infos = z.infolist()
     if len(infos) > MAX_MEMBERS:
@@ -96,6 +138,7 @@ def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
 
 
 def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, budget: list[int]) -> Path:
+    """``name`` written under ``dest``, counted against ``budget[0]`` (bytes left) as it inflates."""
     if info.flag_bits & 0x1:
         raise ArchiveError(short_name(name), "encrypted; send the archive without a password")
     if info.compress_type not in _METHODS:
@@ -104,6 +147,9 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
     target = dest.joinpath(*name.split("/"))
     target.parent.mkdir(parents=True, exist_ok=True)
     written = 0
+    # the compressed bytes are read from within the member's declared compressed size, so that size
+    # bounds what the stream can inflate from
+    most = max(RATIO_FREE_BYTES, MAX_RATIO * info.compress_size)
     try:
         with z.open(info) as src, open(target, "wb") as out:
             while chunk := src.read(_CHUNK):
@@ -115,6 +161,10 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
                 if budget[0] < 0:
                     raise ArchiveError("size", f"the session's files expand to more than "
                                                f"{MAX_EXTRACT_BYTES // 1024**3} GiB")
+                if written > most:
+                    raise ArchiveError(short_name(name), f"expands more than {MAX_RATIO}× its compressed size "
+                                                     f"({info.compress_size} bytes): not a recording's table (a zip "
+                                                     f"bomb?)")
                 out.write(chunk)
     except ArchiveError:
         raise
@@ -137,6 +187,14 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
     ``session.json``.  ``read_manifest(bytes) -> list[str]`` parses the manifest (raising
     ``ValueError`` for a bad one) and returns the files it names, relative to its folder; only
     those are extracted (a named file missing from the archive is left for the loader to report)."""
+    from handbench.io.session import MAX_MANIFEST_BYTES
+
+    try:
+        declared = _declared_entries(path)
+    except OSError:
+        declared = None
+    if declared is not None and declared > MAX_MEMBERS:
+        raise ArchiveError("entries", f"{declared} entries; at most {MAX_MEMBERS}")
     try:
         z = zipfile.ZipFile(path)
     except Exception:  # zipfile raises many kinds on a broken archive (NotImplementedError for a bad version field)
@@ -154,8 +212,11 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
             raise ArchiveError("session.json", "no session.json in the archive")
         mname = manifests[0]
         base = mname.rsplit("/", 1)[0] + "/" if "/" in mname else ""
-        budget = [MAX_EXTRACT_BYTES]
-        mpath = _extract(z, files[mname], mname, dest, budget)
+        if files[mname].file_size > MAX_MANIFEST_BYTES:  # refused before it is inflated (and re-checked as it is)
+            raise ArchiveError(short_name(mname), f"{files[mname].file_size / 1e6:.1f} MB; a manifest may have at "
+                                                  f"most {MAX_MANIFEST_BYTES // 1024**2} MiB")
+        mpath = _extract(z, files[mname], mname, dest, [MAX_MANIFEST_BYTES])
+        budget = [MAX_EXTRACT_BYTES - mpath.stat().st_size]
         named = read_manifest(mpath.read_bytes())
         for rel in dict.fromkeys(named):
             if check_name(rel) is not None:

@@ -20,6 +20,7 @@ import numpy as np
 
 from handbench.io.archive import short_name
 from handbench.io.c3d import MarkerData, read_c3d_many
+from handbench.io.limits import line_count, too_many_values
 from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
 
@@ -428,6 +429,33 @@ def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
     return None
 
 
+def _table_columns(path: Path) -> list:
+    """A glove table's column names, from its header (CSV) or schema (Parquet) alone."""
+    if path.suffix.lower() == ".csv":
+        import pandas as pd
+
+        return list(pd.read_csv(path, nrows=0).columns)
+    if path.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        schema = pq.read_schema(path)
+        # a DataFrame's own index, stored as a column, is its index again when read (pandas' metadata)
+        index = {c for c in (schema.pandas_metadata or {}).get("index_columns", []) if isinstance(c, str)}
+        return [c for c in schema.names if c not in index]
+    raise ValueError("glove files must be .csv or .parquet")
+
+
+def _table_rows(path: Path) -> int:
+    """At most how many rows the table holds: its lines (CSV,
+    :func:`~handbench.io.limits.line_count`) or its footer's count (Parquet; the reader checks the
+    pages against it)."""
+    if path.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        return int(pq.ParquetFile(path).metadata.num_rows)
+    return line_count(path)
+
+
 def _read_table(path: Path):
     import pandas as pd
 
@@ -464,12 +492,11 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         issues.append(SessionIssue(gfile, "file", "missing file"))
         return None
     try:
-        df = _read_table(path)
+        names = _table_columns(path)
     except Exception as e:  # pandas/pyarrow raise many types on a broken file
         issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
         return None
     n_before = len(issues)
-    names = [c for c in df.columns]
     if any(not isinstance(c, str) for c in names):
         issues.append(SessionIssue(gfile, "columns", "column names must be text"))
         return None
@@ -496,6 +523,24 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         issues.append(SessionIssue(gfile, "columns", f"missing column(s): {', '.join(miss[:12])}"
                                                      + (" …" if len(miss) > 12 else "")))
     if len(issues) > n_before:
+        return None
+    try:  # the header names exactly the columns wanted: now the size, then the values
+        rows = _table_rows(path)
+    except Exception as e:
+        issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
+        return None
+    why = too_many_values(rows, len(names))  # before the values are parsed (handbench.io.limits)
+    if why:
+        issues.append(SessionIssue(gfile, "file", why))
+        return None
+    try:
+        df = _read_table(path)
+    except Exception as e:
+        issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
+        return None
+    if list(df.columns) != names:  # the body parsed to other columns than its header named
+        issues.append(SessionIssue(gfile, "columns", "column names must be text" if any(
+            not isinstance(c, str) for c in df.columns) else "the table's columns differ from its header's"))
         return None
     for c in names:  # numbers only: text, booleans, lists or dates in a column are the user's mistake
         col = df[c]

@@ -28,7 +28,7 @@ from handbench.api.models import (
     SessionInfo,
 )
 from handbench.api.routes.sessions import NO_ROOM, _save, import_session
-from handbench.io.archive import check_name
+from handbench.io.archive import check_name, file_and_folder
 
 router = APIRouter(prefix="/api/imports", tags=["imports"])
 _ID = re.compile(r"^[0-9a-f]{12}$")
@@ -70,6 +70,9 @@ def _names(files: list[UploadFile]) -> tuple[str, list[str | None]]:
             raise ApiError(422, "unsafe_path", f"the file {name[:80]!r} is sent twice", "files")
         seen.add(name)
         out.append(name if usable else None)
+    clash = file_and_folder(n for n in out if n)
+    if clash:
+        raise ApiError(422, "unsafe_path", f"{clash[:80]!r} is both a file and a folder", "files")
     if not any(out):
         raise ApiError(422, "invalid_import", "the folder holds no .csv, .tsv, .txt or .c3d file (at its top or one "
                                               "folder down)", "files")

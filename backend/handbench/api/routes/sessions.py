@@ -14,7 +14,7 @@ from starlette.concurrency import run_in_threadpool
 from handbench.api.errors import ApiError, DuplicateBody, error_responses
 from handbench.api.models import SessionInfo, SessionUpdate
 from handbench.api.routes import found
-from handbench.io.archive import MAX_MEMBERS, check_name
+from handbench.io.archive import MAX_MEMBERS, check_name, file_and_folder
 from handbench.io.session import SessionError, confined, load_session, named_files, open_session_path, parse_manifest
 from handbench.provenance import input_hash
 
@@ -95,7 +95,9 @@ async def _save(upload: UploadFile, dest, budget: list[int], limit_mb: int, fiel
     except OSError as e:
         if e.errno in (errno.ENOSPC, errno.EFBIG):
             raise ApiError(507, "disk_full", NO_ROOM, field) from None
-        raise
+        # the names are checked before anything is stored; a name the file system refuses all the same
+        raise ApiError(422, "unsafe_path", f"the file {dest.name[:80]!r} cannot be stored under its name",
+                       field) from None
 
 
 def _folder_names(files: list[UploadFile]) -> list[str]:
@@ -118,10 +120,9 @@ def _folder_names(files: list[UploadFile]) -> list[str]:
     if len(set(names)) != len(names):
         twice = next(n for n in names if names.count(n) > 1)
         raise ApiError(422, "unsafe_path", f"the file {twice[:80]!r} is sent twice", "files")
-    folders = {"/".join(n.split("/")[:i]) for n in names for i in range(1, n.count("/") + 1)}
-    clash = sorted(folders & set(names))
+    clash = file_and_folder(names)
     if clash:
-        raise ApiError(422, "unsafe_path", f"{clash[0][:80]!r} is both a file and a folder", "files")
+        raise ApiError(422, "unsafe_path", f"{clash[:80]!r} is both a file and a folder", "files")
     return names
 
 

@@ -24,6 +24,7 @@ from handbench.viewer.guard import HEADER
 
 router = APIRouter(tags=["viewer"])
 ERRORS = error_responses(400, 404, 409, 422)
+_MAX_PATH = 512  # characters of a path the proxy passes to viser
 
 
 def _session_or_404(request: Request, sid: str) -> dict:
@@ -95,11 +96,18 @@ def close_viewer(request: Request, session_id: str) -> None:
 async def viewer_page(request: Request, session_id: str, path: str) -> Response:
     """viser's client page and assets, fetched from the session's viser server."""
     scene = _scene_or_404(request, session_id)
+    if len(path) > _MAX_PATH:  # viser's assets have short names; a long one only makes its server fail
+        raise ApiError(404, "not_found", "no such file in the 3D view", "path")
     # the URL built from its parts: "/" + "/evil.example/x" would be a network-path reference,
     # sending the scene's key to another host
     url = httpx.URL(scheme="http", host="127.0.0.1", port=scene.port, path=quote("/" + path.lstrip("/"), safe="/"))
-    async with httpx.AsyncClient(timeout=30, trust_env=False) as c:
-        r = await c.get(url, headers={"accept-encoding": "identity", HEADER: scene.key})
+    try:
+        async with httpx.AsyncClient(timeout=30, trust_env=False) as c:
+            r = await c.get(url, headers={"accept-encoding": "identity", HEADER: scene.key})
+    except httpx.HTTPError:  # the scene stopped (closed, or the service shutting down) while asked
+        raise ApiError(502, "viewer_unavailable", "the 3D view did not answer; open it again", "path") from None
+    if r.status_code >= 500:  # viser's own failure, its text not passed on
+        raise ApiError(502, "viewer_unavailable", "the 3D view could not serve this file", "path")
     content = r.content
     if r.status_code == 200 and r.headers.get("content-type", "").startswith("text/html"):
         content = content.replace(b"<head>", b"<head>" + _SANDBOX_SHIM, 1)

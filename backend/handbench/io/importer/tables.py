@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from handbench.io.importer.mapping import MAX_COLUMNS, ImporterError, ImportIssue
+from handbench.io.limits import line_count, too_many_values
 
 __all__ = ["TABLE_SUFFIXES", "Table", "read_table", "read_c3d_table", "sniff"]
 
@@ -139,6 +140,9 @@ def read_table(path: str | Path, name: str) -> Table:
     if size == 0:
         raise ImporterError([ImportIssue(name, "", "the file is empty")])
     s = sniff(path, name)
+    why = too_many_values(line_count(path), len(s.columns))  # before the values are parsed
+    if why:
+        raise ImporterError([ImportIssue(name, "", why)])
     try:
         df = pd.read_csv(path, sep=s.delimiter if s.delimiter else r"\s+", skiprows=s.header_line, header=0,
                          decimal=s.decimal, encoding=s.encoding, comment=None, skip_blank_lines=True,
