@@ -6,8 +6,8 @@ A zip's headers are the sender's claims: sizes, names, compression and flags may
   backslash; each part at most :data:`MAX_PART_BYTES` bytes, at most :data:`MAX_DEPTH` folders
   deep; no name given twice, and no name that is both a file and a folder;
 * at most :data:`MAX_MEMBERS` entries — counted from the archive's end record before its central
-  directory is parsed (a million empty entries took 7 s and 680 MB to parse); encrypted members and compression methods other than
-  stored / deflate / bzip2 / LZMA are refused with their name;
+  directory is parsed (a million empty entries took 7 s and 680 MB to parse); encrypted members
+  and compression methods other than stored / deflate / bzip2 / LZMA are refused with their name;
 * only ``session.json`` (the shallowest one) and the files it names are extracted — everything
   else in the archive is never decompressed, so junk members and zip bombs beside the session
   cost nothing;

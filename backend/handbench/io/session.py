@@ -446,9 +446,8 @@ def _table_columns(path: Path) -> list:
 
 
 def _table_rows(path: Path) -> int:
-    """At most how many rows the table holds: its lines (CSV,
-    :func:`~handbench.io.limits.line_count`) or its footer's count (Parquet; the reader checks the
-    pages against it)."""
+    """How many rows the table holds: at most its lines (CSV,
+    :func:`~handbench.io.limits.line_count`), or its footer's count (Parquet)."""
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
