@@ -127,7 +127,7 @@ class Guard:
                 else f"a request body larger than {self.max_body // 1024} KiB")
         declared = headers.get("content-length")
         if declared is not None:
-            if not (declared.isascii() and declared.isdigit()):  # int() takes "²" and "١" too
+            if not (declared.isascii() and declared.isdigit()):  # isdigit() accepts "²", which int() refuses
                 return await _send_error(send, 400, "invalid_header", "Content-Length is not a number")
             if int(declared) > limit:
                 return await _send_error(send, 413, "too_large", f"{what} is refused (HANDBENCH_MAX_UPLOAD_MB / "
