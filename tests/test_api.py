@@ -227,8 +227,10 @@ def test_access_token_and_cors(tmp_path):
 
 
 def test_interrupted_run_is_marked_failed(tmp_path):
+    from handbench.api.routes.sessions import import_session
+
     store = Store(tmp_path)
-    rid = store.add_run("sid", {"filters": ["ekf"]})
+    rid = store.add_run(import_session(store, SAMPLE_SESSION), {"filters": ["ekf"]})
     store.update_run(rid, status="running")
     again = Store(tmp_path)  # the server restarted
     r = again.run(rid)

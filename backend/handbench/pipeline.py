@@ -89,6 +89,7 @@ class Evaluator:
         self._inputs: dict = {}  # recording → its filter inputs, checked (filters.prepare_inputs)
         self._tuned: OrderedDict = OrderedDict()  # retune() answers kept (key → answer), oldest first
         self._tuned_lock = threading.Lock()
+        self._first_use: dict[str, threading.Lock] = {}  # per recording: its tune inputs made once (:meth:`retune`)
         self.joint_cpu_s: dict = {}  # (filter, params, recording) → CPU time (s) of its joint angles
         #: OpenSense's placement (:data:`handbench.kinematics.opensense.PLACEMENTS`; bench/joint_methods.py compares them)
         self.opensense_placement = "anatomical"
@@ -440,10 +441,23 @@ class Evaluator:
                 self._tuned.move_to_end(key)
                 return found
 
+        if cancelled is not None and cancelled():  # before any work: the client has gone already
+            raise Cancelled(f"{filter_name} on {rec_id}: given up before it ran")
         if self.method in DECOMPOSITIONS and spec(filter_name).streamed is not None and key not in self._angles:
             # the angles at the samples the call reads (about half of them), on the pool (on both
-            # of its threads when it is idle: one slider); then the metrics and traces from them
-            at, lo = self._tune_samples(rec_id)
+            # of its threads when it is idle: one slider); then the metrics and traces from them.
+            # The recording's inputs (calibrated glove, optical reference, clock, samples) are made
+            # by the first call; calls arriving meanwhile wait for them instead of each making them
+            # again (dozens at once, after an upload, took 8–11× as long as one)
+            with self._tuned_lock:
+                first = self._first_use.setdefault(rec_id, threading.Lock())
+            with first:
+                if cancelled is not None and cancelled():
+                    raise Cancelled(f"{filter_name} on {rec_id}: given up before it ran")
+                at, lo = self._tune_samples(rec_id)
+                self._trace_grid(rec_id, 20.0)
+                self.prepared(rec_id)
+                self._joint_pairs(rec_id)
             imu = self._streamed_angles(filter_name, params, rec_id, at, pooled=True, cancelled=cancelled)
             t_at = self.glove(rec_id).t_s[at]
 

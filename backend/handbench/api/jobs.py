@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import errno
 import logging
 import threading
 import time
@@ -15,12 +16,19 @@ __all__ = ["Jobs", "Cancelled"]
 log = logging.getLogger("handbench.api")
 
 
-def _failed(update, e: Exception, **extra) -> None:
+def scrubbed(text: str, root) -> str:
+    """``text`` with the data folder's paths turned into what the user knows: ``…/sessions/<id>``
+    becomes ``session <id>``, anything else under the data folder ``<data>``."""
+    return text.replace(f"{root}/sessions/", "session ").replace(str(root), "<data>")
+
+
+def _failed(update, e: Exception, root=None, **extra) -> None:
     """Record a background job's failure: a ValueError says what was wrong with the input (its
-    message is the user's), anything else is a bug — logged with its traceback under a reference
-    that the job's ``error`` gives, so no internal text reaches the client."""
+    message is the user's, without the server's paths: :func:`scrubbed`), anything else is a bug —
+    logged with its traceback under a reference that the job's ``error`` gives, so no internal
+    text reaches the client."""
     if isinstance(e, ValueError):
-        message = str(e)
+        message = str(e) if root is None else scrubbed(str(e), root)
     else:
         ref = uuid.uuid4().hex[:10]
         log.error("unexpected error %s in a background job", ref, exc_info=e)
@@ -36,6 +44,7 @@ class Jobs:
         self._evaluators: dict[str, Evaluator] = {}
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
+        self._gone: set[str] = set()  # sessions deleted (ids are never reused): no evaluator for them again
 
     def _lock_for(self, sid: str) -> threading.Lock:
         """Guards the creation of a session's evaluator (runs and tune calls then share it: its
@@ -44,19 +53,31 @@ class Jobs:
             return self._locks.setdefault(sid, threading.Lock())
 
     def evaluator(self, sid: str, method: str = "anatomical") -> Evaluator:
+        """The session's evaluator (made once); ``FileNotFoundError`` for a session deleted (or
+        being deleted) — none is kept for it, whatever the timing (:meth:`forget`)."""
         key = f"{sid}:{method}"
         with self._lock_for(sid):
+            if self.gone(sid):
+                raise FileNotFoundError(errno.ENOENT, f"session {sid} was deleted")
             if key not in self._evaluators:
                 self._evaluators[key] = Evaluator(self.store.session_dir(sid), method=method)
             return self._evaluators[key]
 
+    def gone(self, sid: str) -> bool:
+        """The session was deleted or is being deleted (:meth:`forget` has begun)."""
+        with self._guard:
+            return sid in self._gone
+
     def forget(self, sid: str) -> None:
-        """Before a session is deleted: its runs in flight are cancelled (they stop at their next
-        step and store nothing), its evaluators dropped."""
+        """Before a session is deleted: marked gone (no evaluator or viewer is made for it again),
+        its runs in flight cancelled (they stop at their next step and store nothing), its
+        evaluators dropped — after one being made has been stored, so none outlives it."""
+        with self._guard:
+            self._gone.add(sid)
         for r in self.store.runs(sid):
             if r["status"] in ("queued", "running"):
                 self.cancel(r["id"])
-        with self._guard:
+        with self._lock_for(sid), self._guard:
             for k in [k for k in self._evaluators if k.startswith(f"{sid}:")]:
                 del self._evaluators[k]
 
@@ -65,8 +86,11 @@ class Jobs:
         """A session's run is queued or in progress."""
         return bool(self._cancel)
 
-    def start(self, sid: str, params: dict) -> str:
-        rid = self.store.add_run(sid, params)
+    def start(self, sid: str, params: dict) -> str | None:
+        """A new run of the session, started; None when the session is gone."""
+        rid = None if self.gone(sid) else self.store.add_run(sid, params)
+        if rid is None:
+            return None
         self._cancel[rid] = threading.Event()
         threading.Thread(target=self._work, args=(rid, sid, params), daemon=True, name=f"run-{rid}").start()
         return rid
@@ -103,10 +127,11 @@ class Jobs:
             study["provenance"]["sessions"] = [s for i, s in enumerate(sessions) if i not in left_out]  # ids, not paths
             for e in study["excluded"]:
                 e["session"] = sessions[e["index"]]
+                e["reason"] = scrubbed(str(e["reason"]), self.store.root)
             self.store.save_result(f"study-{stid}", study)
             self.store.update_study(stid, status="done", progress=1.0, finished=time.time())
         except Exception as e:  # keep the server alive; the study says what went wrong
-            _failed(lambda **f: self.store.update_study(stid, **f), e)
+            _failed(lambda **f: self.store.update_study(stid, **f), e, self.store.root)
 
     def start_optimisation(self, oid: str, stid: str, params: dict) -> None:
         threading.Thread(target=self._optimise_work, args=(oid, stid, params), daemon=True,
@@ -137,13 +162,17 @@ class Jobs:
         try:
             self.store.update_optimisation(oid, status="running", step="starting")
             executor = make_executor(self.scheduler, 2)
-            res = optimise_study([self.store.session_dir(s) for s in study["params"]["session_ids"]], filters,
+            # the study's sessions still stored (one deleted since is left out, as its export does)
+            ids = [s for s in study["params"]["session_ids"] if self.store.session(s) is not None]
+            if not ids:
+                raise ValueError("every session of the study has been deleted since it ran")
+            res = optimise_study([self.store.session_dir(s) for s in ids], filters,
                                  objective=params["objective"], weight=params["weight"], grids=params.get("grids"),
                                  method=study["params"]["method"], executor=executor, progress=progress)
             self.store.save_result(f"optimisation-{oid}", res)
             self.store.update_optimisation(oid, status="done", progress=1.0, step="done", finished=time.time())
         except Exception as e:  # keep the server alive; the optimisation says what went wrong
-            _failed(lambda **f: self.store.update_optimisation(oid, **f), e, step="failed")
+            _failed(lambda **f: self.store.update_optimisation(oid, **f), e, self.store.root, step="failed")
         finally:
             if executor is not None:
                 executor.close()
@@ -173,6 +202,8 @@ class Jobs:
         except Cancelled:
             self.store.update_run(rid, status="cancelled", step="cancelled", finished=time.time())
         except Exception as e:  # keep the server alive; the run says what went wrong
-            _failed(lambda **f: self.store.update_run(rid, **f), e, step="failed")
+            if self.gone(sid):  # deleted under it: the run's row is gone too, nobody to tell
+                return
+            _failed(lambda **f: self.store.update_run(rid, **f), e, self.store.root, step="failed")
         finally:
             self._cancel.pop(rid, None)

@@ -123,23 +123,29 @@ class Store:
     def delete_session(self, sid: str) -> None:
         """The session's row, its runs' rows and results, then its folder.  A run finishing at the
         same moment stores nothing (:meth:`finish_run` holds the same lock)."""
-        with self._files:
+        with self._files:  # two deletes at once: one moves the folder, the other finds it gone
             runs = [r["id"] for r in self._q("SELECT id FROM runs WHERE session_id=?", (sid,))]
             self._q("DELETE FROM sessions WHERE id=?", (sid,))
             self._q("DELETE FROM runs WHERE session_id=?", (sid,))
             for rid in runs:
                 (self.root / "results" / f"{rid}.json").unlink(missing_ok=True)
-        target = self.session_dir(sid)
-        if target.exists():
-            trash = self.root / "tmp" / f"deleted-{sid}"
-            os.replace(target, trash)
-            shutil.rmtree(trash, ignore_errors=True)
+            trash = self.root / "tmp" / f"deleted-{sid}-{uuid.uuid4().hex[:8]}"
+            try:
+                os.replace(self.session_dir(sid), trash)
+            except FileNotFoundError:
+                return
+        shutil.rmtree(trash, ignore_errors=True)
 
     # ---- runs ----------------------------------------------------------------------------
-    def add_run(self, sid: str, params: dict) -> str:
+    def add_run(self, sid: str, params: dict) -> str | None:
+        """A new queued run of session ``sid``; None when the session is gone (deleted meanwhile:
+        no run is left behind without its session)."""
         rid = uuid.uuid4().hex[:12]
-        self._q("INSERT INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
-                (rid, sid, "queued", json.dumps(params), 0.0, "queued", time.time(), None, None))
+        with self._files:
+            if not self._q("SELECT 1 FROM sessions WHERE id=?", (sid,)):
+                return None
+            self._q("INSERT INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
+                    (rid, sid, "queued", json.dumps(params), 0.0, "queued", time.time(), None, None))
         return rid
 
     def finish_run(self, rid: str, result: dict) -> bool:
@@ -159,7 +165,9 @@ class Store:
         return self._get("runs", rid)
 
     def runs(self, sid: str) -> list[dict]:
-        return [self.run(r["id"]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,))]
+        """The session's runs, oldest first (one deleted while they are read is left out)."""
+        found = (self.run(r["id"]) for r in self._q("SELECT id FROM runs WHERE session_id=? ORDER BY created", (sid,)))
+        return [r for r in found if r is not None]
 
     # ---- studies -------------------------------------------------------------------------
     def add_study(self, name: str, params: dict) -> str:

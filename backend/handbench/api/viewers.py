@@ -36,7 +36,7 @@ class Viewers:
     def open(self, sid: str, recording: str, *, t_s: float = 0.0, layout: str = "side_by_side",
              overrides: dict[str, dict] | None = None, filters=ALGORITHMS, method: str = "anatomical") -> HandScene:
         """Open (or re-point) the session's viewer at one recording: one hand per filter."""
-        ev = self.jobs.evaluator(sid, method)
+        ev = self.jobs.evaluator(sid, method)  # FileNotFoundError for a session deleted
         with self._guard:
             scene = self._scenes.get(sid)
             if scene is None:
@@ -45,12 +45,22 @@ class Viewers:
                 scene = self._scenes[sid] = HandScene(ev.model)
             self._params[sid] = {a: dict((overrides or {}).get(a, {})) for a in filters}
             self._method[sid] = method
-        tracks = {a: self._track(sid, a, recording) for a in ALGORITHMS if a in filters}
-        if ev.session.recording(recording).vicon is not None:
-            tracks["optical"] = self._optical_track(ev, recording)
-        scene.set_layout(layout)
-        scene.t_s = float(t_s)
-        scene.set_recording(recording, tracks)
+        # a delete marks the session gone before it closes the viewers: either it closes this one
+        # or this sees the mark (and closes it), so no viser server outlives its session
+        try:
+            if self.jobs.gone(sid):
+                raise FileNotFoundError(f"session {sid} was deleted")
+            tracks = {a: self._track(sid, a, recording) for a in ALGORITHMS if a in filters}
+            if ev.session.recording(recording).vicon is not None:
+                tracks["optical"] = self._optical_track(ev, recording)
+            scene.set_layout(layout)
+            scene.t_s = float(t_s)
+            scene.set_recording(recording, tracks)
+        except Exception:
+            if self.jobs.gone(sid):
+                self.close(sid)
+                raise FileNotFoundError(f"session {sid} was deleted") from None
+            raise
         return scene
 
     def _track(self, sid: str, algorithm: str, recording: str, overrides: dict | None = None):

@@ -27,6 +27,7 @@ from handbench.api.models import (
     ImportResult,
     SessionInfo,
 )
+from handbench.api.routes import found
 from handbench.api.routes.sessions import NO_ROOM, _save, import_session
 from handbench.io.archive import check_name, file_and_folder
 
@@ -254,7 +255,8 @@ async def confirm_import(request: Request, import_id: str, body: ImportRequest) 
                            gyr_rate_hz=r["gyr_rate_hz"], acc_rate_hz=r["acc_rate_hz"],
                            imperfect=r.get("stream", {}).get("imperfect", ""),
                            vicon_markers=r["vicon"]["markers"] if "vicon" in r else None) for r in doc["recordings"]]
-    return ImportResult(session=SessionInfo(**store.session(sid)), valid=doc["valid"], recordings=recs,
+    stored = found(store.session(sid), "session", sid, "session_id")  # (deleted at once: 404)
+    return ImportResult(session=SessionInfo(**stored), valid=doc["valid"], recordings=recs,
                         check_text=check_lines(doc), mapping=saved)
 
 

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 
 from handbench.api.encoding import encode_traces
-from handbench.api.errors import error_responses
+from handbench.api.errors import ApiError, error_responses
 from handbench.api.models import RunInfo, RunRequest, RunResult, RunTraces
 from handbench.api.routes import attachment, check_overrides, evaluator_or_409, finished, found, has_recording, method_available, processable
 
@@ -29,7 +29,9 @@ def start_run(request: Request, session_id: str, body: RunRequest) -> RunInfo:
     check_overrides(body.filters, body.overrides)
     method_available(body.method)
     rid = request.app.state.jobs.start(session_id, body.model_dump())
-    return RunInfo(**store.run(rid))
+    if rid is None:  # deleted meanwhile
+        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id")
+    return RunInfo(**_run_or_404(request, rid))
 
 
 @router.get("/api/sessions/{session_id}/runs", response_model=list[RunInfo], responses=ERRORS)
@@ -49,7 +51,7 @@ def cancel_run(request: Request, run_id: str) -> RunInfo:
     r = _run_or_404(request, run_id)
     if r["status"] in ("queued", "running"):
         request.app.state.jobs.cancel(run_id)
-    return RunInfo(**request.app.state.store.run(run_id))
+    return RunInfo(**_run_or_404(request, run_id))
 
 
 @router.get("/api/runs/{run_id}/events", responses={**ERRORS, 200: {"content": {"text/event-stream": {}}}})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import shutil
+import threading
 import time
 import zipfile
 from pathlib import Path
@@ -43,6 +44,9 @@ def _stream(glove) -> dict:
     return {"missing_samples": s.missing_samples, "gaps": [list(g) for g in s.gap_intervals_s], "imperfect": s.summary()}
 
 
+_ADDING = threading.Lock()
+
+
 def import_session(store, src_zip_or_dir, *, name: str | None = None, allow_duplicate: bool = True) -> str:
     """Validate a session (zip or folder) in a staging folder and move it into the store: only
     ``session.json`` and the files it names are kept.  ``name``: the upload as the user called it,
@@ -58,19 +62,20 @@ def import_session(store, src_zip_or_dir, *, name: str | None = None, allow_dupl
             root = open_session_path(src_zip_or_dir, staging / "unzipped", name=shown)
         session = load_session(root)
         content = input_hash(session).hexdigest()
-        twin = store.session_with_content(content)
-        if twin is not None and not allow_duplicate:
-            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(twin["created"]))
-            raise ApiError(409, "duplicate", f"This session is already stored: {twin.get('name') or twin['subject']}, "
-                           f"uploaded {when}. Open the existing one, or upload it again as a copy.", "file",
-                           extra={"session_id": twin["id"]})
         keep = staging / "s"
         for rel in named_files(session.manifest):
             src = confined(root, rel)  # load_session has checked each one is inside and exists
             dst = keep.joinpath(*[p for p in rel.split("/") if p not in ("", ".")])
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
-        return store.add_session(keep, session.subject_id, {**summary_of(session), "content_hash": content})
+        with _ADDING:  # the check and the insert as one step: two uploads at once store one copy
+            twin = store.session_with_content(content)
+            if twin is not None and not allow_duplicate:
+                when = time.strftime("%Y-%m-%d %H:%M", time.localtime(twin["created"]))
+                raise ApiError(409, "duplicate", f"This session is already stored: {twin.get('name') or twin['subject']}, "
+                               f"uploaded {when}. Open the existing one, or upload it again as a copy.", "file",
+                               extra={"session_id": twin["id"]})
+            return store.add_session(keep, session.subject_id, {**summary_of(session), "content_hash": content})
     except SessionError as e:
         first = e.issues[0]
         raise ApiError(422, "invalid_session", "; ".join(str(i) for i in e.issues[:20]),
@@ -168,7 +173,7 @@ async def upload_session(request: Request, file: UploadFile | None = None,
                                                                  allow_duplicate=allow_duplicate))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    return SessionInfo(**store.session(sid))
+    return SessionInfo(**found(store.session(sid), "session", sid, "session_id"))  # (deleted at once: 404)
 
 
 @router.get("", response_model=list[SessionInfo])
@@ -187,13 +192,13 @@ def rename_session(request: Request, session_id: str, body: SessionUpdate) -> Se
     store = request.app.state.store
     found(store.session(session_id), "session", session_id, "session_id")
     store.update_session(session_id, name=body.name.strip())
-    return SessionInfo(**store.session(session_id))
+    return SessionInfo(**found(store.session(session_id), "session", session_id, "session_id"))
 
 
 @router.delete("/{session_id}", status_code=204, responses=ERRORS)
 def delete_session(request: Request, session_id: str) -> None:
     store = request.app.state.store
     found(store.session(session_id), "session", session_id, "session_id")
+    request.app.state.jobs.forget(session_id)  # first: no evaluator or viewer is made for it after this
     request.app.state.viewers.close(session_id)
-    request.app.state.jobs.forget(session_id)
     store.delete_session(session_id)

@@ -41,6 +41,8 @@ async def retune(request: Request, session_id: str, body: TuneRequest) -> Respon
 
 
 def _tune(app, session_id: str, body: TuneRequest, cancelled) -> Response:
+    if cancelled():  # the client hung up while this waited for a worker thread
+        raise Cancelled("the client has gone")
     try:
         make_params(body.filter, body.params)
     except ValueError as e:

@@ -56,6 +56,8 @@ def open_viewer(request: Request, session_id: str, body: ViewerRequest) -> Viewe
     try:
         scene = request.app.state.viewers.open(session_id, body.recording, t_s=body.t_s, layout=body.layout,
                                                overrides=body.overrides, filters=body.filters, method=body.method)
+    except FileNotFoundError:  # deleted while the viewer opened
+        raise ApiError(404, "not_found", f"no session {session_id!r}", "session_id") from None
     except ValueError as e:
         raise ApiError(422, "invalid_request", str(e), "recording") from None
     return _state(session_id, scene)
