@@ -175,30 +175,122 @@ def test_an_oversized_manifest_is_refused_before_it_is_inflated(client, monkeypa
     assert inflated == []
 
 
-def test_the_entry_count_is_read_from_the_end_record_before_the_directory_is_parsed(client, tmp_path):
-    from handbench.io.archive import MAX_MEMBERS, _declared_entries
+def test_the_directory_is_bounded_from_the_end_record_before_zipfile_parses_it(client, tmp_path, monkeypatch):
+    import struct
+
+    import handbench.io.archive as archive
+    from handbench.io.archive import MAX_MEMBERS, _declared_directory
+
+    class NotParsed:  # zipfile must not be reached: it parses the whole directory, whatever the count says
+        def __init__(self, *a, **kw):
+            raise AssertionError("the central directory was parsed")
 
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as z:
         for i in range(MAX_MEMBERS + 1):
             z.writestr(f"S/{i}", b"")
-    r = upload(client, buf.getvalue())
-    assert r.status_code == 422 and r.json()["message"] == f"s.zip: entries: {MAX_MEMBERS + 1} entries; at most {MAX_MEMBERS}"
+    # and a record that claims one entry for a directory of 25,000: its size gives it away
+    big = io.BytesIO()
+    with zipfile.ZipFile(big, "w") as z:
+        for i in range(25_000):
+            z.writestr(f"S/{i:0>150}", b"")
+    data = bytearray(big.getvalue())
+    struct.pack_into("<HH", data, data.rfind(b"PK\x05\x06") + 8, 1, 1)
+    with monkeypatch.context() as m:
+        m.setattr(archive.zipfile, "ZipFile", NotParsed)  # (the module's: any ZipFile made here fails)
+        r = upload(client, buf.getvalue())
+        assert r.status_code == 422 and r.json()["message"] == f"s.zip: entries: {MAX_MEMBERS + 1} entries; at most {MAX_MEMBERS}"
+        r = upload(client, bytes(data))
+        assert r.status_code == 422 and "a central directory of" in r.json()["message"] and "at most 4 MiB" in r.json()["message"]
     # more than 65,535 entries: the count is in the Zip64 record (zipfile writes one past 0xFFFF)
     path = tmp_path / "many.zip"
     with zipfile.ZipFile(path, "w") as z:
         for i in range(0x10000 + 3):
             z.writestr(str(i), b"")
-    assert _declared_entries(path) == 0x10000 + 3
+    assert _declared_directory(path)[0] == 0x10000 + 3
     path.write_bytes(b"not a zip")
-    assert _declared_entries(path) is None
+    assert _declared_directory(path) is None
+
+
+@pytest.mark.parametrize("method", [zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA], ids=["bzip2", "lzma"])
+def test_methods_zipfile_inflates_without_a_limit_are_refused(client, method):
+    """Python's zipfile inflates a bzip2 or LZMA read whole (a 1.4 kB member reached 3.0 GB)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", method) as z:
+        z.writestr("S/session.json", json.dumps(sample_manifest()))
+    r = upload(client, buf.getvalue())
+    assert r.status_code == 422 and r.json()["message"] == (f"s.zip: S/session.json: compression method {method} is "
+                                                            f"not supported (use stored or deflate)")
+
+
+def test_a_member_cannot_borrow_the_next_ones_bytes_as_room_to_expand(client):
+    """Its header claims a compressed size reaching the central directory (over a 1.3 MB junk member
+    it never reads): the ratio counts the bytes up to the next member's header."""
+    import os
+    import struct
+
+    man = sample_manifest()
+    man["recordings"][0]["glove"] = "glove/bomb.csv"
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("S/session.json", json.dumps(man))
+        z.writestr("S/glove/bomb.csv", b"t_s\n" + b"0\n" * (20 * 1024**2))
+        z.writestr("S/junk.bin", os.urandom(1_300_000), compress_type=zipfile.ZIP_STORED)
+    data = bytearray(buf.getvalue())
+    start_dir = struct.unpack_from("<I", data, data.rfind(b"PK\x05\x06") + 16)[0]
+    cd = data.find(b"PK\x01\x02", start_dir)
+    while data[cd + 46:cd + 46 + 16] != b"S/glove/bomb.csv":
+        cd = data.find(b"PK\x01\x02", cd + 4)
+    header = struct.unpack_from("<I", data, cd + 42)[0]
+    struct.pack_into("<I", data, cd + 20, start_dir - (header + 30 + 16))  # the claim: up to the directory
+    r = upload(client, bytes(data))
+    assert r.status_code == 422 and "S/glove/bomb.csv: expands more than 100× its compressed size" in r.json()["message"], r.text
+
+
+def test_a_csv_header_is_bounded_before_pandas_reads_it(client):
+    from handbench.io.limits import MAX_COLUMNS
+
+    man = sample_manifest()
+    man["recordings"][0]["glove"] = "glove/wide.csv"
+    header = b",".join(b"c%d" % i for i in range(MAX_COLUMNS + 1)) + b"\n"
+    r = upload(client, manifest_zip(man, {"glove/wide.csv": header}))
+    assert r.status_code == 422, r.text
+    assert f"glove/wide.csv: file: {MAX_COLUMNS + 1:,} columns; at most {MAX_COLUMNS:,}" in r.json()["message"]
+
+
+def test_rows_are_counted_as_a_parser_ends_them_and_as_row_groups_declare_them(tmp_path):
+    import struct
+
+    import pandas as pd
+
+    from handbench.io.limits import line_count, parquet_rows
+
+    for text, lines in ((b"a\rb\rc", 3), (b"a\r\nb\r\n", 3), (b"a\nb", 2), (b"", 1)):
+        (tmp_path / "t.csv").write_bytes(text)
+        assert line_count(tmp_path / "t.csv") == lines, text
+    # a footer whose file-level row count says 1 where its four row groups hold 250,000 each: the
+    # reader reads the row groups (1,000,000 rows)
+    path = tmp_path / "lie.parquet"
+    pd.DataFrame({"t_s": range(1_000_000), "x": 1.0}).to_parquet(path, row_group_size=250_000)
+    data = path.read_bytes()
+    size = struct.unpack_from("<I", data, len(data) - 8)[0]
+    footer = data[len(data) - 8 - size:len(data) - 8]
+    old, new = b"\x16" + bytes([0x80, 0x89, 0x7A]), b"\x16\x02"  # field 3 (num_rows), zigzag varint: 1e6 → 1
+    assert footer.count(old) == 1
+    footer = footer.replace(old, new)
+    path.write_bytes(data[:len(data) - 8 - size] + footer + struct.pack("<I", len(footer)) + b"PAR1")
+    import pyarrow.parquet as pq
+
+    assert pq.ParquetFile(path).metadata.num_rows == 1 and parquet_rows(path) == 1_000_000
 
 
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_a_table_with_more_values_than_one_may_hold_is_refused_before_it_is_parsed(client, monkeypatch, fmt):
     """The values (rows × columns) are bounded from the header and the row count: a 3.9 kB Parquet
     file declaring 150 million rows took 2.45 GB to read."""
+    import numpy as np
     import pandas as pd
+    import pyarrow.parquet as pq
 
     import handbench.io.limits as limits
     import handbench.io.session as session
@@ -208,7 +300,11 @@ def test_a_table_with_more_values_than_one_may_hold_is_refused_before_it_is_pars
     name = "glove/repeatability_flat"
     table = pd.read_parquet(SAMPLE_SESSION / f"{name}.parquet")
     blob = io.BytesIO()
-    table.to_parquet(blob) if fmt == "parquet" else blob.write(table.to_csv(index=False).encode())
+    if fmt == "parquet":  # with an index of its own: pandas stores it as a column its reader makes the index again
+        table.set_axis(pd.Index(np.arange(len(table)) + 7)).to_parquet(blob)
+        assert "__index_level_0__" in pq.read_schema(io.BytesIO(blob.getvalue())).names
+    else:
+        blob.write(table.to_csv(index=False).encode())
     man = sample_manifest()
     rec = next(r for r in man["recordings"] if r["glove"] == f"{name}.parquet")
     rec["glove"] = f"{name}.{fmt}"

@@ -152,7 +152,7 @@ def test_viewer_routes_send_the_evaluators_angles(service):
     np.testing.assert_allclose(poses["ekf"]["wxyz"], q, atol=1e-12)
     np.testing.assert_allclose(poses["ekf"]["position_m"], p, atol=1e-12)
     assert c.patch(f"/api/sessions/{sid}/viewer", json={"t_s": -1}).status_code == 422
-    for bad in ("Infinity", "NaN"):  # JSON's extensions: no glove time (it was taken and echoed as null)
+    for bad in ("Infinity", "NaN"):  # JSON's extensions: no glove time (Infinity was taken and echoed as null)
         r = c.patch(f"/api/sessions/{sid}/viewer", content=f'{{"t_s": {bad}}}', headers={"content-type": "application/json"})
         assert r.status_code == 422 and r.json()["field"] == "t_s", r.text
     assert c.get(f"/api/sessions/{sid}/viewer").json()["t_s"] == 7.3
@@ -191,6 +191,23 @@ def test_visers_own_port_answers_only_the_proxy(service):
     assert c.get(f"/viewer/{sid}/a?b#c").status_code == 404
     r = c.get(f"/viewer/{sid}/" + "x" * 5000)  # viser failed on the long name (500, its text passed on)
     assert r.status_code == 404 and r.json()["code"] == "not_found", r.text
+    # viser's own failure, or no answer at all (a scene stopping): a JSON 502, not its text or a 500
+    real_get = httpx.AsyncClient.get
+
+    async def failing(self, url, **kw):
+        return httpx.Response(500, text="Traceback (most recent call last): …")
+
+    async def silent(self, url, **kw):
+        raise httpx.ConnectError("connection refused")
+
+    try:
+        for fake in (failing, silent):
+            httpx.AsyncClient.get = fake
+            r = c.get(f"/viewer/{sid}/")
+            assert r.status_code == 502 and r.json()["code"] == "viewer_unavailable" and "Traceback" not in r.text
+    finally:
+        httpx.AsyncClient.get = real_get
+    assert c.get(f"/viewer/{sid}/").status_code == 200
     # a websocket to the proxy from another site is refused before it reaches viser
     async def via_proxy(origin):
         try:

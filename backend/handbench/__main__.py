@@ -1,14 +1,16 @@
 """The ``handbench`` command's process (its console script, and ``python -m handbench``).
 
 :func:`handbench.cli.main` does the work; this keeps Python's cyclic garbage collector out of the
-process's start-up and exit.  The command line's imports (numba, numpy, scipy, handbench: ≈ 200,000
-objects, none of them garbage) and numba's first dispatches allocate enough to trigger the
-collector's passes, each over everything allocated so far, and at exit the interpreter runs one
-more over every object left.  Measured on ``handbench broad`` over 30 BROAD trials (2-core
-machine, medians of 7): 1.66 s as it was; 1.53 s with the objects frozen before exit; 1.46 s with
-the collector also paused during the imports and their objects frozen after them (``gc.freeze``:
-never traversed again, still freed by reference counting).  Nothing is left uncollected that the
-command made and dropped while it ran: the collector is on for all of it.
+process's start-up and exit.  The command line's imports (numba, numpy, handbench: ≈ 90,000
+objects tracked by the collector, none of them garbage) and numba's first dispatches allocate
+enough to trigger the collector's passes, each over everything allocated so far, and at exit the
+interpreter runs one more over every object left.  Measured on ``handbench broad`` over 30 BROAD
+trials (2-core machine, medians of 7): 1.66 s as it was; 1.53 s with the objects frozen before
+exit; 1.46 s with the collector also paused during the imports and their objects frozen after
+them (``gc.freeze``: never traversed again; still freed by reference counting).  The collector is
+on while the command runs.  What the freeze before exit leaves out is the last pass: garbage in
+reference cycles left at that moment is not collected (its ``__del__`` does not run) — the process
+is ending; handbench closes its files, pools and temporary folders explicitly, not by collection.
 """
 
 from __future__ import annotations
@@ -31,9 +33,7 @@ def run(argv: Sequence[str] | None = None) -> None:
         if enabled:
             gc.enable()
     code = main(argv)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    gc.freeze()  # what is left is freed by the interpreter's teardown, without a last full pass
+    gc.freeze()  # the interpreter's teardown without a last pass over every object (its streams it flushes itself)
     sys.exit(code)
 
 

@@ -129,7 +129,7 @@ class Guard:
         if declared is not None:
             if not (declared.isascii() and declared.isdigit()):  # isdigit() accepts "²", which int() refuses
                 return await _send_error(send, 400, "invalid_header", "Content-Length is not a number")
-            if int(declared) > limit:
+            if len(declared) > 18 or int(declared) > limit:  # (int() of 4,300 digits and more raises)
                 return await _send_error(send, 413, "too_large", f"{what} is refused (HANDBENCH_MAX_UPLOAD_MB / "
                                                                  f"HANDBENCH_MAX_BODY_KB)")
         state = {"read": 0, "over": False, "started": False}

@@ -5,9 +5,10 @@ A zip's headers are the sender's claims: sizes, names, compression and flags may
 * member names are checked before anything is written — no absolute path, drive, ``..``, NUL or
   backslash; each part at most :data:`MAX_PART_BYTES` bytes, at most :data:`MAX_DEPTH` folders
   deep; no name given twice, and no name that is both a file and a folder;
-* at most :data:`MAX_MEMBERS` entries — counted from the archive's end record before its central
-  directory is parsed (a million empty entries took 7 s and 680 MB to parse); encrypted members
-  and compression methods other than stored / deflate / bzip2 / LZMA are refused with their name;
+* at most :data:`MAX_MEMBERS` entries and :data:`MAX_DIRECTORY_BYTES` of central directory —
+  read from the archive's end record before the directory is parsed (a million empty entries took
+  7 s and 680 MB to parse); encrypted members
+  and compression methods other than stored and deflate are refused with their name;
 * only ``session.json`` (the shallowest one) and the files it names are extracted — everything
   else in the archive is never decompressed, so junk members and zip bombs beside the session
   cost nothing;
@@ -41,7 +42,12 @@ MAX_EXTRACT_BYTES = 2 * 1024**3
 #: ZipSecureFile refuses the same ratio by default (its minimum inflate ratio, 0.01).
 MAX_RATIO = 100
 RATIO_FREE_BYTES = 16 * 1024**2
-_METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
+#: stored and deflate only: Python's zipfile inflates a bzip2 or LZMA read with no limit on its
+#: output (a 1.4 kB bzip2 member reached 3.0 GB before any check could see it)
+_METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED}
+#: the central directory's bytes at most (2,000 entries of ≈ 100–300 bytes each); zipfile parses it
+#: whole, whatever the entry count claims
+MAX_DIRECTORY_BYTES = 4 * 1024**2
 _CHUNK = 1 << 20
 
 
@@ -88,28 +94,35 @@ def file_and_folder(names) -> str | None:
     return clash[0] if clash else None
 
 
-def _declared_entries(path: Path) -> int | None:
-    """How many entries the zip's end-of-central-directory record (or its Zip64 one) declares, read
-    before the central directory is parsed; None when there is no such record (not a zip)."""
+def _declared_directory(path: Path) -> tuple[int, int] | None:
+    """``(entries, directory bytes)`` the zip's end-of-central-directory record declares (its Zip64
+    record's where that one is used, read where zipfile reads it: right before its locator), before
+    the directory is parsed; None when there is no such record (not a zip)."""
     import struct
 
     with open(path, "rb") as f:
         f.seek(0, 2)
         size = f.tell()
-        tail_at = max(0, size - (22 + 0xFFFF))  # the record and its comment of at most 64 KiB
+        tail_at = max(0, size - (22 + 0xFFFF + 76))  # the record, its comment of ≤ 64 KiB, Zip64's two
         f.seek(tail_at)
         tail = f.read()
-        at = tail.rfind(b"PK\x05\x06")
-        if at < 0 or len(tail) - at < 22:
-            return None
-        count = struct.unpack_from("<H", tail, at + 10)[0]
-        loc = at - 20  # a Zip64 locator sits right before the record
-        if count == 0xFFFF and loc >= 0 and tail[loc:loc + 4] == b"PK\x06\x07":
-            f.seek(struct.unpack_from("<Q", tail, loc + 8)[0])
-            rec = f.read(56)
-            if len(rec) == 56 and rec[:4] == b"PK\x06\x06":
-                count = struct.unpack_from("<Q", rec, 32)[0]
-        return count
+    at = tail.rfind(b"PK\x05\x06")
+    if at < 0 or len(tail) - at < 22:
+        return None
+    count, cd_size = struct.unpack_from("<HI", tail, at + 10)
+    loc = at - 20  # a Zip64 locator sits right before the record, and the Zip64 record before it
+    if loc >= 56 and tail[loc:loc + 4] == b"PK\x06\x07" and tail[loc - 56:loc - 52] == b"PK\x06\x06":
+        count, cd_size = struct.unpack_from("<QQ", tail, loc - 56 + 32)
+    return count, cd_size
+
+
+def _rooms(z: zipfile.ZipFile) -> dict[int, int]:
+    """Each member's bytes in the archive by its header's offset: from its local header to the next
+    member's, or to the central directory (members do not overlap: zipfile refuses overlapped
+    entries)."""
+    starts = sorted({i.header_offset for i in z.infolist()})
+    ends = starts[1:] + [z.start_dir]
+    return {a: max(0, b - a) for a, b in zip(starts, ends)}
 
 
 def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
@@ -137,8 +150,9 @@ def _members(z: zipfile.ZipFile) -> dict[str, zipfile.ZipInfo]:
     return files
 
 
-def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, budget: list[int]) -> Path:
-    """``name`` written under ``dest``, counted against ``budget[0]`` (bytes left) as it inflates."""
+def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, budget: list[int], room: int) -> Path:
+    """``name`` written under ``dest``, counted against ``budget[0]`` (bytes left) as it inflates;
+    ``room``: the archive's bytes from the member's header to the next one's (:func:`_rooms`)."""
     if info.flag_bits & 0x1:
         raise ArchiveError(short_name(name), "encrypted; send the archive without a password")
     if info.compress_type not in _METHODS:
@@ -147,9 +161,10 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
     target = dest.joinpath(*name.split("/"))
     target.parent.mkdir(parents=True, exist_ok=True)
     written = 0
-    # the compressed bytes are read from within the member's declared compressed size, so that size
-    # bounds what the stream can inflate from
-    most = max(RATIO_FREE_BYTES, MAX_RATIO * info.compress_size)
+    # the stream is read from within the member's declared compressed size, and that size is at most
+    # the room its bytes have before the next member's header (or the directory): a claim of more
+    # cannot lend it another member's bytes as room to expand
+    most = max(RATIO_FREE_BYTES, MAX_RATIO * min(info.compress_size, room))
     try:
         with z.open(info) as src, open(target, "wb") as out:
             while chunk := src.read(_CHUNK):
@@ -163,7 +178,7 @@ def _extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, dest: Path, b
                                                f"{MAX_EXTRACT_BYTES // 1024**3} GiB")
                 if written > most:
                     raise ArchiveError(short_name(name), f"expands more than {MAX_RATIO}× its compressed size "
-                                                     f"({info.compress_size} bytes): not a recording's table (a zip "
+                                                     f"({min(info.compress_size, room)} bytes): not a recording's table (a zip "
                                                      f"bomb?)")
                 out.write(chunk)
     except ArchiveError:
@@ -190,11 +205,15 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
     from handbench.io.session import MAX_MANIFEST_BYTES
 
     try:
-        declared = _declared_entries(path)
+        declared = _declared_directory(path)
     except OSError:
         declared = None
-    if declared is not None and declared > MAX_MEMBERS:
-        raise ArchiveError("entries", f"{declared} entries; at most {MAX_MEMBERS}")
+    if declared is not None:
+        if declared[0] > MAX_MEMBERS:
+            raise ArchiveError("entries", f"{declared[0]} entries; at most {MAX_MEMBERS}")
+        if declared[1] > MAX_DIRECTORY_BYTES:
+            raise ArchiveError("entries", f"a central directory of {declared[1]:,} bytes; at most "
+                                          f"{MAX_DIRECTORY_BYTES // 1024**2} MiB (≈ {MAX_MEMBERS} entries)")
     try:
         z = zipfile.ZipFile(path)
     except Exception:  # zipfile raises many kinds on a broken archive (NotImplementedError for a bad version field)
@@ -215,7 +234,8 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
         if files[mname].file_size > MAX_MANIFEST_BYTES:  # refused before it is inflated (and re-checked as it is)
             raise ArchiveError(short_name(mname), f"{files[mname].file_size / 1e6:.1f} MB; a manifest may have at "
                                                   f"most {MAX_MANIFEST_BYTES // 1024**2} MiB")
-        mpath = _extract(z, files[mname], mname, dest, [MAX_MANIFEST_BYTES])
+        rooms = _rooms(z)
+        mpath = _extract(z, files[mname], mname, dest, [MAX_MANIFEST_BYTES], rooms[files[mname].header_offset])
         budget = [MAX_EXTRACT_BYTES - mpath.stat().st_size]
         named = read_manifest(mpath.read_bytes())
         for rel in dict.fromkeys(named):
@@ -223,5 +243,5 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
                 continue  # the loader reports the unsafe name
             norm = base + "/".join(p for p in rel.split("/") if p not in ("", "."))
             if norm in files:
-                _extract(z, files[norm], norm, dest, budget)
+                _extract(z, files[norm], norm, dest, budget, rooms[files[norm].header_offset])
     return mpath.parent

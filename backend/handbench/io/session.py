@@ -20,7 +20,7 @@ import numpy as np
 
 from handbench.io.archive import short_name
 from handbench.io.c3d import MarkerData, read_c3d_many
-from handbench.io.limits import line_count, too_many_values
+from handbench.io.limits import TableTooLarge, csv_header_columns, line_count, parquet_rows, too_many_values
 from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
 
@@ -434,10 +434,12 @@ def _table_columns(path: Path) -> list:
     if path.suffix.lower() == ".csv":
         import pandas as pd
 
+        csv_header_columns(path)  # the header line bounded before pandas reads it (TableTooLarge)
         return list(pd.read_csv(path, nrows=0).columns)
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
+        parquet_rows(path)  # the footer bounded before its schema is parsed (TableTooLarge)
         schema = pq.read_schema(path)
         # a DataFrame's own index, stored as a column, is its index again when read (pandas' metadata)
         index = {c for c in (schema.pandas_metadata or {}).get("index_columns", []) if isinstance(c, str)}
@@ -447,12 +449,9 @@ def _table_columns(path: Path) -> list:
 
 def _table_rows(path: Path) -> int:
     """How many rows the table holds: at most its lines (CSV,
-    :func:`~handbench.io.limits.line_count`), or its footer's count (Parquet)."""
-    if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        return int(pq.ParquetFile(path).metadata.num_rows)
-    return line_count(path)
+    :func:`~handbench.io.limits.line_count`), or its footer's count (Parquet,
+    :func:`~handbench.io.limits.parquet_rows`)."""
+    return parquet_rows(path) if path.suffix.lower() == ".parquet" else line_count(path)
 
 
 def _read_table(path: Path):
@@ -492,6 +491,9 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         return None
     try:
         names = _table_columns(path)
+    except TableTooLarge as e:
+        issues.append(SessionIssue(gfile, "file", str(e)))
+        return None
     except Exception as e:  # pandas/pyarrow raise many types on a broken file
         issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
         return None

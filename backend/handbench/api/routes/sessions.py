@@ -100,9 +100,11 @@ async def _save(upload: UploadFile, dest, budget: list[int], limit_mb: int, fiel
     except OSError as e:
         if e.errno in (errno.ENOSPC, errno.EFBIG):
             raise ApiError(507, "disk_full", NO_ROOM, field) from None
-        # the names are checked before anything is stored; a name the file system refuses all the same
-        raise ApiError(422, "unsafe_path", f"the file {dest.name[:80]!r} cannot be stored under its name",
-                       field) from None
+        if e.errno in (errno.ENOTDIR, errno.EISDIR, errno.EEXIST, errno.ENAMETOOLONG):
+            # the names are checked before anything is stored; one the file system refuses all the same
+            raise ApiError(422, "unsafe_path", f"the file {dest.name[:80]!r} cannot be stored under its name",
+                           field) from None
+        raise
 
 
 def _folder_names(files: list[UploadFile]) -> list[str]:
