@@ -161,3 +161,35 @@ def test_a_tune_call_whose_client_has_gone_does_no_work():
     with pytest.raises(Cancelled):
         ev.retune("madgwick", {"beta": 0.05}, "circular_pointing", cancelled=lambda: True)
     assert ev._grids == {} and ev._optical == {}
+
+
+def test_at_most_two_sessions_are_read_at_once(store, monkeypatch):
+    """Reading a session may take a few GB (its tables' values bounded one table at a time): a
+    third upload waits for one of two being read."""
+    import handbench.api.routes.sessions as sessions_module
+
+    inside, release = [], threading.Event()
+    lock = threading.Lock()
+    real = sessions_module.load_session
+
+    def held(root):
+        with lock:
+            inside.append(1)
+        assert release.wait(60)
+        s = real(root)
+        with lock:
+            inside.append(-1)
+        return s
+
+    monkeypatch.setattr(sessions_module, "load_session", held)
+    threads = [threading.Thread(target=import_session, args=(store, SAMPLE_SESSION)) for _ in range(3)]
+    [t.start() for t in threads]
+    for _ in range(100):
+        if len(inside) >= 2:
+            break
+        threading.Event().wait(0.05)
+    threading.Event().wait(0.3)
+    assert len(inside) == 2  # the third waits
+    release.set()
+    [t.join(120) for t in threads]
+    assert sum(inside) == 0 and len(inside) == 6 and len(store.sessions()) == 3

@@ -45,6 +45,9 @@ def _stream(glove) -> dict:
 
 
 _ADDING = threading.Lock()
+#: sessions read and checked at once: each may take a few GB while its tables parse (their values
+#: are bounded one table at a time: handbench.io.limits), so uploads beyond two wait their turn
+_READING = threading.BoundedSemaphore(2)
 
 
 def import_session(store, src_zip_or_dir, *, name: str | None = None, allow_duplicate: bool = True) -> str:
@@ -60,7 +63,8 @@ def import_session(store, src_zip_or_dir, *, name: str | None = None, allow_dupl
             root = src_zip_or_dir
         else:
             root = open_session_path(src_zip_or_dir, staging / "unzipped", name=shown)
-        session = load_session(root)
+        with _READING:
+            session = load_session(root)
         content = input_hash(session).hexdigest()
         keep = staging / "s"
         for rel in named_files(session.manifest):
