@@ -19,7 +19,7 @@ import gc
 import sys
 from collections.abc import Sequence
 
-__all__ = ["run"]
+__all__ = ["exit_with", "run"]
 
 
 def run(argv: Sequence[str] | None = None) -> None:
@@ -32,8 +32,13 @@ def run(argv: Sequence[str] | None = None) -> None:
         gc.freeze()
         if enabled:
             gc.enable()
-    code = main(argv)
-    gc.freeze()  # the interpreter's teardown without a last pass over every object (its streams it flushes itself)
+    exit_with(main(argv))
+
+
+def exit_with(code: int) -> None:
+    """Exit with ``code``, the interpreter's teardown without a last pass over every object (it
+    flushes its streams itself)."""
+    gc.freeze()
     sys.exit(code)
 
 

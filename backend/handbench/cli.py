@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import gc
 import json
 import sys
 from collections.abc import Sequence
@@ -609,6 +608,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover - python -m handbench.cli (the console script: handbench.__main__)
-    _code = main()
-    gc.freeze()  # the interpreter's teardown without a last pass over every object (handbench.__main__)
-    sys.exit(_code)
+    from handbench.__main__ import exit_with
+
+    exit_with(main())

@@ -454,8 +454,7 @@ class Evaluator:
             with first:
                 if cancelled is not None and cancelled():
                     raise Cancelled(f"{filter_name} on {rec_id}: given up before it ran")
-                at, lo = self._tune_samples(rec_id)
-                self._trace_grid(rec_id, 20.0)
+                at, lo = self._tune_samples(rec_id)  # (and the traces' grid)
                 self.prepared(rec_id)
                 self._joint_pairs(rec_id)
             imu = self._streamed_angles(filter_name, params, rec_id, at, pooled=True, cancelled=cancelled)

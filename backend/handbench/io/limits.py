@@ -13,7 +13,8 @@ import os
 from pathlib import Path
 
 __all__ = ["MAX_COLUMNS", "MAX_HEADER_BYTES", "MAX_PARQUET_FOOTER_BYTES", "MAX_TABLE_VALUES", "TableTooLarge",
-           "csv_header_columns", "line_count", "max_table_values", "parquet_rows", "too_many_values"]
+           "csv_header_columns", "line_count", "max_table_values", "parquet_metadata", "parquet_rows",
+           "too_many_values"]
 
 #: values (rows × columns) one table may hold: ≈ 1.1 h of an 18-sensor glove at 200 Hz (163
 #: columns), 1 GiB as float64; reading one table then stays within a few GB whatever a file
@@ -70,11 +71,10 @@ def csv_header_columns(path: str | Path) -> int:
     return columns
 
 
-def parquet_rows(path: str | Path) -> int:
-    """A Parquet file's rows as its footer declares them — the larger of the file's count and its
-    row groups' sum (the reader reads what the row groups declare); :class:`TableTooLarge` for a
-    footer over :data:`MAX_PARQUET_FOOTER_BYTES`, checked from the file's last 8 bytes before it is
-    parsed."""
+def parquet_metadata(path: str | Path):
+    """A Parquet file's footer (``pyarrow.parquet.FileMetaData``), parsed only once its length —
+    the file's last 8 bytes — is within :data:`MAX_PARQUET_FOOTER_BYTES` (:class:`TableTooLarge`
+    past that)."""
     import struct
 
     with open(path, "rb") as f:
@@ -86,7 +86,14 @@ def parquet_rows(path: str | Path) -> int:
         raise TableTooLarge(f"its Parquet footer is larger than {MAX_PARQUET_FOOTER_BYTES // 1024**2} MiB")
     import pyarrow.parquet as pq
 
-    md = pq.ParquetFile(path).metadata
+    return pq.ParquetFile(path).metadata
+
+
+def parquet_rows(source) -> int:
+    """A Parquet file's rows as its footer declares them (``source``: the file, or its
+    :func:`parquet_metadata`) — the larger of the file's count and its row groups' sum (the reader
+    reads what the row groups declare)."""
+    md = parquet_metadata(source) if isinstance(source, (str, Path)) else source
     return max(int(md.num_rows), sum(int(md.row_group(i).num_rows) for i in range(md.num_row_groups)))
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from handbench.io.archive import short_name
 from handbench.io.c3d import MarkerData, read_c3d_many
-from handbench.io.limits import TableTooLarge, csv_header_columns, line_count, parquet_rows, too_many_values
+from handbench.io.limits import TableTooLarge, csv_header_columns, line_count, parquet_metadata, parquet_rows, too_many_values
 from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
 
@@ -429,29 +429,22 @@ def _unit_factor(spec, key: str, table: dict, issues: list[SessionIssue]):
     return None
 
 
-def _table_columns(path: Path) -> list:
-    """A glove table's column names, from its header (CSV) or schema (Parquet) alone."""
+def _table_header(path: Path) -> tuple[list, int | None]:
+    """A glove table's column names, from its header (CSV) or footer (Parquet) alone, and its rows
+    where the footer gives them (Parquet: :func:`~handbench.io.limits.parquet_rows`; a CSV's are
+    counted once its columns are known to be right)."""
     if path.suffix.lower() == ".csv":
         import pandas as pd
 
         csv_header_columns(path)  # the header line bounded before pandas reads it (TableTooLarge)
-        return list(pd.read_csv(path, nrows=0).columns)
+        return list(pd.read_csv(path, nrows=0).columns), None
     if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        parquet_rows(path)  # the footer bounded before its schema is parsed (TableTooLarge)
-        schema = pq.read_schema(path)
+        md = parquet_metadata(path)  # the footer bounded before it is parsed (TableTooLarge)
+        schema = md.schema.to_arrow_schema()
         # a DataFrame's own index, stored as a column, is its index again when read (pandas' metadata)
         index = {c for c in (schema.pandas_metadata or {}).get("index_columns", []) if isinstance(c, str)}
-        return [c for c in schema.names if c not in index]
+        return [c for c in schema.names if c not in index], parquet_rows(md)
     raise ValueError("glove files must be .csv or .parquet")
-
-
-def _table_rows(path: Path) -> int:
-    """How many rows the table holds: at most its lines (CSV,
-    :func:`~handbench.io.limits.line_count`), or its footer's count (Parquet,
-    :func:`~handbench.io.limits.parquet_rows`)."""
-    return parquet_rows(path) if path.suffix.lower() == ".parquet" else line_count(path)
 
 
 def _read_table(path: Path):
@@ -490,7 +483,7 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         issues.append(SessionIssue(gfile, "file", "missing file"))
         return None
     try:
-        names = _table_columns(path)
+        names, rows = _table_header(path)
     except TableTooLarge as e:
         issues.append(SessionIssue(gfile, "file", str(e)))
         return None
@@ -525,11 +518,8 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
                                                      + (" …" if len(miss) > 12 else "")))
     if len(issues) > n_before:
         return None
-    try:  # the header names exactly the columns wanted: now the size, then the values
-        rows = _table_rows(path)
-    except Exception as e:
-        issues.append(SessionIssue(gfile, "file", _unreadable(path, e)))
-        return None
+    if rows is None:  # the header names exactly the columns wanted: now the size, then the values
+        rows = line_count(path)
     why = too_many_values(rows, len(names))  # before the values are parsed (handbench.io.limits)
     if why:
         issues.append(SessionIssue(gfile, "file", why))
