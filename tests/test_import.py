@@ -430,3 +430,36 @@ def test_a_vicon_c3d_beside_a_wide_file_is_kept_as_the_recordings_markers(tmp_pa
     assert (out / rec.vicon_file).read_bytes() == (src / "circular_pointing.c3d").read_bytes()
     assert not rec.glove.has_mag.any()
     np.testing.assert_allclose(rec.glove.gyr_rad_s, g.gyr_rad_s[:, :n], atol=1e-12)
+
+
+@pytest.mark.parametrize("shift_ms", [2e7, 1e12, -1e12])
+def test_a_sensor_on_another_clock_is_refused_before_the_grid_is_allocated(original, tmp_path, shift_ms):
+    """One sensor's time column shifted by ``shift_ms`` (the other 17 are right): the joined grid
+    would span 2e4 s (4 million gyro samples × 18 sensors) or 1e9 s for 600 rows; the import is
+    refused naming that file, and what it allocates stays that of reading the 3 s of tables —
+    the grid is bounded from the rows and the time span before any array is made (issue #34)."""
+    import tracemalloc
+
+    one = {"sensor_calibration": {**original["sensor_calibration"]}}
+    o = one["sensor_calibration"]
+    n = int(3.0 / (o["t"][1] - o["t"][0]))
+    one["sensor_calibration"] = {**o, "t": o["t"][:n], "gyr": o["gyr"][:, :n], "acc": o["acc"][:, :n // o["k"]],
+                                 "mag": o["mag"][:, :n // o["k"]], "events": []}
+    src = write_per_sensor(one, tmp_path / "S07")
+    f = src / "sensor_calibration" / "M_INT.csv"
+    df = pd.read_csv(f, sep=";", decimal=",")
+    df["Time (ms)"] += shift_ms
+    df.to_csv(f, index=False, sep=";", decimal=",", float_format="%.17g")
+    tracemalloc.start()
+    try:
+        with pytest.raises(ImporterError) as e:
+            import_folder(src, tmp_path / "session", detect=True, hand_length_m=0.19)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    text = str(e.value)
+    assert "sensor_calibration/M_INT.csv" in text and "do not overlap" in text, text
+    assert not (tmp_path / "session").exists()
+    assert peak < 64 * 1024**2, f"{peak / 1024**2:.0f} MiB for 3 s of 18 sensors"
+    r = _cli_import(src, tmp_path / "o", "--detect")
+    assert r.returncode == 1 and "Traceback" not in r.stderr and "M_INT.csv" in r.stderr

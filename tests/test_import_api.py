@@ -129,3 +129,27 @@ def test_hostile_uploads(client, original, tmp_path):
                     json={"mapping": m, "subject": "S1", "hand_length_m": 0.19, "kinds": {"static_grasps": "yoga"}})
     assert r.status_code == 422 and "unknown kind 'yoga'" in r.json()["message"]
     assert client.delete(f"/api/imports/{ok.json()['id']}").status_code == 204
+
+
+def test_a_sensor_file_on_another_clock_answers_422_naming_it(client, original, tmp_path):
+    """Issue #34's finding: 3 s of 18 per-sensor files, one's time column shifted by +2e7 ms, the
+    proposed mapping confirmed — a 422 naming the file (the joined grid is bounded before it is
+    allocated: it took ≈ 10 GB for ≈ 15 s before), and nothing stored."""
+    import pandas as pd
+
+    one = {"sensor_calibration": original["sensor_calibration"]}
+    src = write_per_sensor(one, tmp_path / "S08")
+    f = src / "sensor_calibration" / "R_DST.csv"
+    df = pd.read_csv(f, sep=";", decimal=",")
+    df["Time (ms)"] += 2e7
+    df.to_csv(f, index=False, sep=";", decimal=",", float_format="%.17g")
+    before = {s["id"] for s in client.get("/api/sessions").json()}
+    r = client.post("/api/imports", files=_files(src))
+    assert r.status_code == 201, r.text
+    p = r.json()
+    r = client.post(f"/api/imports/{p['id']}/session", json={"mapping": p["mapping"], "subject": "S08",
+                                                              "hand_length_m": 0.19})
+    assert r.status_code == 422, r.text
+    assert "sensor_calibration/R_DST.csv" in r.json()["message"] and "do not overlap" in r.json()["message"]
+    assert {s["id"] for s in client.get("/api/sessions").json()} == before
+    assert client.delete(f"/api/imports/{p['id']}").status_code == 204

@@ -23,7 +23,7 @@ from handbench.io.importer.detect import Proposal, _stem, propose, sensor_of_nam
 from handbench.io.importer.mapping import TIME_UNITS, ImporterError, ImportIssue, Mapping
 from handbench.io.importer.tables import TABLE_SUFFIXES, Table, read_c3d_table, read_table
 from handbench.io.session import RECORDING_KINDS
-from handbench.io.stream import StreamReport, place_on_grid
+from handbench.io.stream import MAX_SPAN_PER_ROW, StreamReport, place_on_grid
 
 __all__ = ["SourceRecording", "discover", "guess_kind", "import_folder", "list_files", "read_sources", "write_session"]
 
@@ -306,6 +306,8 @@ def _convert_recording(rid: str, tabs: list[Table], mapping: Mapping, sensors, i
         placements[(s, q)] = (rows[p.rows], p)
     if len(issues) > n_before:
         return None
+    if not _clocks_overlap(rid, placements, streams, gr, k, mapping, issues):
+        return None
     t_min = min(p.t0_s for _, p in placements.values())
     ref = min((p for (s, q), (_, p) in placements.items() if q == "acc"), key=lambda p: p.t0_s)
     t0 = ref.t0_s - math.ceil((ref.t0_s - t_min) * ar - 0.25) / ar  # on the accelerometer's grid, at or before every sample
@@ -322,6 +324,10 @@ def _convert_recording(rid: str, tabs: list[Table], mapping: Mapping, sensors, i
         keep = grid >= 0
         out_rows[(s, q)] = (grid[keep], vals[keep])
     n = max(int(r.max()) + 1 for r, _ in out_rows.values() if r.size)
+    if n > _most_grid_samples(placements, k):  # _clocks_overlap bounds it; a grid is never made past that
+        issues.append(ImportIssue(rid, "", f"the sensors' rows would span {n:,} gyroscope samples: their clocks "
+                                           f"cannot be joined"))
+        return None
     m = -(-n // k)
     S = len(have)
     gyr = np.full((S, n, 3), np.nan)
@@ -342,6 +348,39 @@ def _convert_recording(rid: str, tabs: list[Table], mapping: Mapping, sensors, i
     c3d_clock = clocks == {"c3d"}
     return {"sensors": have, "magnetometers": mags, "gyr_rate_hz": gr, "acc_rate_hz": ar, "k": k, "t_s": t_s,
             "gyr": gyr, "acc": acc, "mag": mag, "written": np.flatnonzero(written), "c3d_clock": c3d_clock}
+
+
+def _most_grid_samples(placements: dict, k: int) -> int:
+    """The longest a recording's joined grid may be (gyroscope samples): as many times its longest
+    stream as one stream's timestamps may span its rows (:data:`~handbench.io.stream.MAX_SPAN_PER_ROW`)."""
+    longest = max(p.n * (1 if q == "gyr" else k) for (_, q), (_, p) in placements.items())
+    return int(MAX_SPAN_PER_ROW * longest) + 10 + k
+
+
+def _clocks_overlap(rid: str, placements: dict, streams: dict, gr: float, k: int, mapping: Mapping,
+                    issues: list[ImportIssue]) -> bool:
+    """Whether the streams' time spans join on one grid no longer than :func:`_most_grid_samples`.
+    Each stream is checked against its own rows when it is placed; a stream on another clock (a
+    file's time column shifted by hours) passes that but would make the joined grid — allocated as
+    sensors × samples × 3 — as long as the shift: it is refused here, from the spans alone, before
+    anything is allocated, naming the streams that do not overlap the others."""
+    spans = {key: (p.t0_s, p.t0_s + (p.n - 1) * p.spacing_s) for key, (_, p) in placements.items()}
+    lo = min(a for a, _ in spans.values())
+    hi = max(b for _, b in spans.values())
+    if (hi - lo) * gr <= _most_grid_samples(placements, k):
+        return True
+    mid_a = float(np.median([a for a, _ in spans.values()]))
+    mid_b = float(np.median([b for _, b in spans.values()]))
+    far = [key for key, (a, b) in spans.items() if b < mid_a or a > mid_b] or [
+        min(spans, key=lambda key: spans[key][0]), max(spans, key=lambda key: spans[key][1])]
+    for s, q in far:
+        a, b = spans[(s, q)]
+        issues.append(ImportIssue(streams[(s, q)][0].name, mapping.time.column or "rows",
+                                  f"{q} of {s}: its timestamps ({a:.6g} to {b:.6g} s) do not overlap the other "
+                                  f"sensors' ({mid_a:.6g} to {mid_b:.6g} s): joined, the recording would span "
+                                  f"{(hi - lo):.3g} s for {max(p.n for _, p in placements.values()):,} rows — "
+                                  f"this file's clock is not the others' (check its time column)"))
+    return False
 
 
 def _read_events(root: Path, name: str, issues: list[ImportIssue]) -> list[dict]:
