@@ -171,7 +171,7 @@ def test_run_with_streamed_progress_and_result(client):
     r = client.get(f"/api/runs/{rid}/report")
     assert r.status_code == 200 and "attachment" in r.headers["content-disposition"]
     v = res["algorithms"]["ekf"]["table_ii"]["static_dof_error_deg"]
-    assert f"<td class=num>{v:.2f}</td>" in r.text and "Plotly.newPlot('fig-dof_errors'" in r.text
+    assert f"<td class=num>{v:.2f}</td>" in r.text and 'Plotly.newPlot("fig-dof_errors"' in r.text
     r = client.get(f"/api/runs/{rid}/traces", params={"recording": "nope"})
     assert r.status_code == 404 and r.json()["field"] == "recording"
 

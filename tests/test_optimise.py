@@ -159,7 +159,7 @@ def test_study_optimisation_reruns_the_comparison_and_the_cli(studies, executor,
     doc = json.loads(js.read_text())
     assert doc["filters"]["gncf"]["errors_deg"] == g["errors_deg"]  # the CLI's numbers are the library's
     assert "tuned" not in doc  # one filter: no comparison of algorithms
-    assert f"{g['cv']['error_deg']:>10.3f}" in text and "Plotly.newPlot('fig-surface-gncf'" in out.read_text()
+    assert f"{g['cv']['error_deg']:>10.3f}" in text and 'Plotly.newPlot("fig-surface-gncf"' in out.read_text()
     assert main(["tune", str(studies / "high"), "--grid", "kalman.q=1"]) == 2  # the old name still works
     assert "--grid expects" in capsys.readouterr().err
     assert main(["tune", str(studies / "high"), "--filters", "gncf", "--grid", "gncf.gamma=1,2"]) == 2

@@ -48,6 +48,11 @@ with TestClient(app, base_url="http://localhost") as c:
                                                   "recording": "circular_pointing"})
     out["tune_bad"] = [bad.status_code, bad.json()["message"]]
     out["report"] = "Mahony (plug-in)" in c.get(f"/api/runs/{run['id']}/report").text
+# a study's report with all five filters (the paper's three, VQF, the plug-in), its PDF too
+from handbench.simulate.session import simulate_study
+simulate_study(sys.argv[5], 3, 11, "short", workers=2)
+out["study"] = main(["report", sys.argv[5], "--out", sys.argv[5] + "/r.html", "--pdf", sys.argv[5] + "/r.pdf",
+                     "--filters", "ekf", "gncf", "madgwick", "vqf", "mahony"])
 print("RESULT " + json.dumps(out))
 """
 
@@ -72,7 +77,8 @@ def test_the_example_plugin_is_everywhere(installed, tmp_path):
                 f.write(p, "S01/" + p.relative_to(sample).as_posix())
     broad = sorted((ROOT / "sample_data" / "broad").glob("*.hdf5"))[0]
     env = {**os.environ, "PYTHONPATH": str(installed)}
-    r = subprocess.run([sys.executable, "-c", SCRIPT, "x", str(broad), str(tmp_path / "data"), str(z)],
+    r = subprocess.run([sys.executable, "-c", SCRIPT, "x", str(broad), str(tmp_path / "data"), str(z),
+                        str(tmp_path / "study")],
                        capture_output=True, text=True, timeout=900, env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
@@ -91,6 +97,12 @@ def test_the_example_plugin_is_everywhere(installed, tmp_path):
     assert code == 200 and params == {"kp": 3.0, "ki": 0.0} and np.isfinite(metrics["pointing_rmse_deg"])
     assert out["tune_bad"][0] == 422 and "kp" in out["tune_bad"][1]
     assert out["report"]
+    assert out["study"] == 0
+    page = (tmp_path / "study" / "r.html").read_text()
+    assert all(f"<th>{label}</th>" in page for label in ("EKF", "GN+CF", "Madgwick", "VQF (beyond the paper)", "Mahony (plug-in)"))
+    assert "α = 0.05 / 10 = 0.005" in page  # Bonferroni over the 10 pairs of 5 filters
+    pdf = (tmp_path / "study" / "r.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page") >= 3  # a 500 before (widths for three)
 
 
 def test_mahony_closed_form_cases(installed):

@@ -105,3 +105,17 @@ def test_closed_form_bayes_factor_equals_the_general_linear_model():
     for shape, effect in (((6, 4), [0, 0.8, 0.1, 0.5]), ((10, 3), [0, 0, 0.05]), ((8, 2), [0, 1.0])):
         y = rng.normal(size=shape) + effect + rng.normal(size=(shape[0], 1))  # subject offsets
         assert bf_anova_rm(y) == pytest.approx(_bf_anova_rm_matrix(y), rel=1e-9)
+
+
+def test_rm_anova_with_fewer_subjects_than_mauchly_needs():
+    """3 subjects × 4 algorithms (VQF beside the paper's three): the contrasts' 3 × 3 covariance
+    from 2 degrees of freedom is singular, so Mauchly's W is 0 and its test undefined (pingouin
+    prints W ≈ 1e-16 and a χ² of that rounding error); handbench says undefined (NaN) and applies
+    the Greenhouse–Geisser correction.  F, ε and the corrected p are pingouin 0.7.0's (typed here):
+    F = 24.792627, ε = 0.443152, p = 0.000884, p_GG = 0.019931."""
+    x = np.array([[5.1, 6.3, 4.2, 7.7], [4.8, 6.9, 4.9, 8.1], [6.0, 6.1, 5.5, 9.4]])
+    r = rm_anova(x)
+    assert (r.df1, r.df2) == (3, 6)
+    assert (round(r.F, 6), round(r.eps_gg, 6), round(r.p, 6), round(r.p_gg, 6)) == (24.792627, 0.443152, 0.000884,
+                                                                                    0.019931)
+    assert np.isnan(r.mauchly_w) and np.isnan(r.mauchly_p) and not r.sphericity

@@ -569,7 +569,7 @@ class Evaluator:
             result["algorithms"][name] = {"params": asdict(params), "metrics": m,
                                           "table_ii": {k: m[k] for k in TABLE_II_FIELDS}}
             if traces:
-                result["traces"][name] = {r.id: _as_lists(self.traces(name, params, r.id))
+                result["traces"][name] = {r.id: {**_as_lists(self.traces(name, params, r.id)), "kind": r.kind}
                                           for r in self.session.recordings
                                           if r.kind in ("static_grasps", "circular_pointing")}
             if progress:

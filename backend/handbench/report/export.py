@@ -59,8 +59,8 @@ def posthoc_text(st: dict) -> str:
         a, b = ALGO_LABELS.get(d["a"], d["a"]), ALGO_LABELS.get(d["b"], d["b"])
         mark = "*" if d["significant"] else ""
         stat = f"t = {d['t']:.2f}" if "t" in d else f"W = {d['W']:.0f}"
-        # the raw p, against the Bonferroni α = 0.05 / 3 that the star compares it with (the adjusted
-        # p, 3 × p, is in statistics.csv): one scale in one column
+        # the raw p, against the Bonferroni α = 0.05 / pairs that the star compares it with (the
+        # adjusted p, pairs × p, is in statistics.csv): one scale in one column
         parts.append(f"{a}–{b}: {stat}, p = {d['p']:.4f}{mark}, BF₁₀ = {d['bf10']:.3g}")
     return "; ".join(parts)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import html
 import json
+import math
 import os
 from pathlib import Path
 
@@ -19,10 +20,32 @@ th{background:#f0f0f0}td.num{text-align:right;white-space:nowrap}td.test{font-si
 .fig{width:100%;height:420px;margin:1rem 0}code{font-size:.9em}h2{margin-top:2rem}"""
 
 
+def script_json(obj) -> str:
+    """``obj`` as JSON that is safe inside an HTML ``<script>`` block: ``<``, ``>`` and ``&`` as
+    ``\\u`` escapes (a ``</script>`` or ``<!--`` in a subject id would otherwise end the block
+    or change how the page parses it), and U+2028/U+2029, which end a line in older JavaScript.
+    Non-finite numbers are ``null`` (plotly's gap)."""
+    text = json.dumps(_finite(obj), allow_nan=False, ensure_ascii=False)
+    for ch, esc in (("<", "\\u003c"), (">", "\\u003e"), ("&", "\\u0026"), ("\u2028", "\\u2028"), ("\u2029", "\\u2029")):
+        text = text.replace(ch, esc)
+    return text
+
+
+def _finite(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
 def figure_html(figs: dict[str, dict]) -> tuple[str, str]:
     """The figures' ``<div>``s and the script that draws them (plotly.js inlined by the page)."""
-    divs = "".join(f'<div class="fig" id="fig-{k}"></div>' for k in figs)
-    plots = "".join(f"Plotly.newPlot('fig-{k}', {json.dumps(f['data'])}, {json.dumps(f['layout'])}, "
+    ids = {k: f"fig-{k}" for k in figs}
+    divs = "".join(f'<div class="fig" id="{html.escape(i)}"></div>' for i in ids.values())
+    plots = "".join(f"Plotly.newPlot({script_json(ids[k])}, {script_json(f['data'])}, {script_json(f['layout'])}, "
                     f"{{responsive: true}});" for k, f in figs.items())
     return divs, plots
 
@@ -39,16 +62,17 @@ def render_html(study: dict, replay: str | None = None) -> str:
     import plotly.offline
 
     algos = study["algorithms"]
+    n_pairs = max(len(algos) * (len(algos) - 1) // 2, 1)  # the Bonferroni family: every pair of algorithms
     rows = table_ii_rows(study)
     head = "".join(f"<th>{html.escape(ALGO_LABELS.get(a, a))}</th>" for a in algos)
     body = "".join(
-        f"<tr data-field=\"{r['field']}\"><td>{html.escape(r['label'])}</td>"
+        f"<tr data-field=\"{html.escape(r['field'])}\"><td>{html.escape(r['label'])}</td>"
         + "".join(f"<td class=num>{html.escape(c)}</td>" for c in r["cells"])
         + f"<td class=test>{html.escape(r['test'])}<br><small>{html.escape(r['posthoc'])}</small></td></tr>"
         for r in rows)
     divs, plots = figure_html(report_figures(study))
     params = params_html(study["provenance"]["params"])
-    sessions = "".join(f"<li><code>{html.escape(s)}</code> — input sha256 <code>{h[:16]}…</code></li>"
+    sessions = "".join(f"<li><code>{html.escape(s)}</code> — input sha256 <code>{html.escape(h[:16])}…</code></li>"
                        for s, h in zip(study["provenance"]["sessions"], study["provenance"]["inputs_sha256"]))
     return f"""<!doctype html><html lang=en><head><meta charset=utf-8>
 <title>handbench report — {len(study['subjects'])} subjects</title><style>{_CSS}</style>
@@ -57,7 +81,7 @@ def render_html(study: dict, replay: str | None = None) -> str:
 <p>{len(study['subjects'])} subjects ({html.escape(', '.join(study['subjects']))}); joint angles:
 {html.escape(study['method'])}.  Mean ± SD across subjects; tests as Kieliba et al. §II.E.3 (RM-ANOVA with
 Mauchly's test and Greenhouse–Geisser correction, Friedman for CPU time, Bonferroni post-hoc: each pair's
-raw p against α = 0.05 / 3 = 0.017, * below it, Bayesian RM-ANOVA and JZS paired Bayes factors with
+raw p against α = 0.05 / {n_pairs} = {0.05 / n_pairs:.3g}, * below it, Bayesian RM-ANOVA and JZS paired Bayes factors with
 Cauchy width 0.707).</p>
 <p id="reference">{html.escape(reference_note(study['provenance'].get('data', [])))}</p>
 <h2>Table II</h2>
@@ -75,7 +99,7 @@ def _two_way_section(study: dict) -> str:
     rows = two_way_rows(study)
     if not rows:
         return ""
-    body = "".join(f"<tr data-analysis=\"{r['analysis']}\"><td>{html.escape(r['title'])}</td>"
+    body = "".join(f"<tr data-analysis=\"{html.escape(r['analysis'])}\"><td>{html.escape(r['title'])}</td>"
                    f"<td>{html.escape(r['effect'])}</td><td class=test>{html.escape(r['text'])}</td></tr>" for r in rows)
     return ("<h2>Two-way ANOVAs</h2><p>As Kieliba et al. Figs. 6–7: repeated-measures ANOVAs with the grasp pose "
             "or the DoF and the algorithm as within-subject factors (Greenhouse–Geisser-corrected where Mauchly's "

@@ -26,7 +26,7 @@ def render_session_html(result: dict) -> str:
     algos = list(result["algorithms"])
     head = "".join(f"<th>{html.escape(ALGO_LABELS.get(a, a))}</th>" for a in algos)
     body = "".join(
-        f"<tr data-field=\"{f}\"><td>{html.escape(LABELS[f])}</td>"
+        f"<tr data-field=\"{html.escape(f)}\"><td>{html.escape(LABELS[f])}</td>"
         + "".join(f"<td class=num>{_cell(f, result['algorithms'][a]['table_ii'][f])}</td>" for a in algos) + "</tr>"
         for f in TABLE_II_FIELDS)
     divs, plots = figure_html(session_figures(result))
@@ -39,7 +39,7 @@ def render_session_html(result: dict) -> str:
             return ""
         note = f"; {html.escape(s['note'])}" if s.get("note") else ""
         sharp = "no other lag close" if s.get("sharpness") is None else f"peak {s['sharpness']:.2f}× the next lag"
-        return f" (confidence {s['confidence']}: correlation {s['correlation']:.2f}, {sharp}{note})"
+        return f" (confidence {html.escape(str(s['confidence']))}: correlation {s['correlation']:.2f}, {sharp}{note})"
 
     sync = "".join(f"<li>{html.escape(r)}: VICON offset {s['offset_s']:.4f} s, drift {s['drift'] * 1e6:.1f} ppm"
                    f"{evidence(s)}</li>" for r, s in result.get("sync", {}).items())
@@ -55,6 +55,6 @@ study report adds the statistics across subjects).</p>
 <h2>Figures</h2>{divs}
 <h2>Parameters</h2><ul id="params">{params}</ul>
 <h2>Synchronisation</h2><ul>{sync}</ul>
-<h2>Provenance</h2><p>{html.escape(prov['software'])}; input sha256 <code>{prov['input_sha256']}</code>;
-calibration input sha256 <code>{prov['calibration_sha256']}</code>; sync reference {html.escape(prov['sync_reference'])}.</p>
+<h2>Provenance</h2><p>{html.escape(prov['software'])}; input sha256 <code>{html.escape(str(prov['input_sha256']))}</code>;
+calibration input sha256 <code>{html.escape(str(prov['calibration_sha256']))}</code>; sync reference {html.escape(prov['sync_reference'])}.</p>
 <script>{plots}</script></body></html>"""

@@ -24,7 +24,7 @@ def render_tuning_html(result: dict) -> str:
     import plotly.offline
 
     rows = "".join(
-        f"<tr data-filter=\"{f}\"><td>{html.escape(ALGO_LABELS.get(f, f))}</td>"
+        f"<tr data-filter=\"{html.escape(f)}\"><td>{html.escape(ALGO_LABELS.get(f, f))}</td>"
         f"<td class=num>{r['paper']['error_deg']:.2f}</td><td>{html.escape(_gains(r['paper']['params']))}</td>"
         f"<td class=num>{r['in_sample']['error_deg']:.2f}</td><td>{html.escape(_gains(r['in_sample']['params']))}</td>"
         f"<td class=num>{r['cv']['error_deg']:.2f}</td><td class=num>{len(r['points'])}</td></tr>"
@@ -42,7 +42,7 @@ def render_tuning_html(result: dict) -> str:
         for rp, rt in zip(table_ii_rows(result["paper"]), table_ii_rows(result["tuned"])):
             cells = "".join(f"<td class=num>{html.escape(a)}</td><td class=num>{html.escape(b)}</td>"
                             for a, b in zip(rp["cells"], rt["cells"]))
-            body += (f"<tr data-field=\"{rp['field']}\"><td>{html.escape(rp['label'])}</td>{cells}"
+            body += (f"<tr data-field=\"{html.escape(rp['field'])}\"><td>{html.escape(rp['label'])}</td>{cells}"
                      f"<td class=test>paper: {html.escape(rp['test'])}<br>tuned: {html.escape(rt['test'])}</td></tr>")
         compare = (f"<h2>Table II at the paper's and at the tuned gains</h2><table id=\"compare\"><thead><tr>"
                    f"<th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>")

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,15 +68,22 @@ def rm_anova(x) -> RMAnova:
     m = _contrasts(a)
     sig = m.T @ s @ m
     k = a - 1
-    w = float(np.linalg.det(sig) / (np.trace(sig) / k) ** k)
     if k == 1:
-        chi2, mp = 0.0, 1.0
+        w, chi2, mp = 1.0, 0.0, 1.0
     else:
-        d = 1.0 - (2 * k * k + k + 2) / (6.0 * k * (n - 1))
-        chi2 = float(-(n - 1) * d * np.log(w))
-        mp = float(stats.chi2.sf(chi2, k * (k + 1) / 2 - 1))
+        sign, logdet = np.linalg.slogdet(sig)
+        if n - 1 < k or sign <= 0:
+            # fewer subjects than the contrasts need (3 subjects, 4 algorithms): the contrasts'
+            # covariance is singular and Mauchly's test undefined — R's mauchly.test and pingouin
+            # give no W either; the Greenhouse–Geisser correction is then applied (not sphericity)
+            w = chi2 = mp = math.nan
+        else:
+            log_w = logdet - k * math.log(float(np.trace(sig)) / k)
+            d = 1.0 - (2 * k * k + k + 2) / (6.0 * k * (n - 1))
+            w, chi2 = math.exp(log_w), float(-(n - 1) * d * log_w)
+            mp = float(stats.chi2.sf(chi2, k * (k + 1) / 2 - 1))
     return RMAnova(F=float(f), df1=df1, df2=df2, p=p, eps_gg=eps, p_gg=p_gg, mauchly_w=w,
-                   mauchly_chi2=chi2, mauchly_p=mp, sphericity=mp > 0.05)
+                   mauchly_chi2=chi2, mauchly_p=mp, sphericity=bool(mp > 0.05))
 
 
 def friedman(x) -> tuple[float, float]:

@@ -6,6 +6,7 @@ import numpy as np
 
 from handbench.filters.registry import colors, labels
 from handbench.metrics.paper import PAPER_EXCLUDED_GRASPS
+from handbench.viz.text import plotly_text
 
 __all__ = ["report_figures", "COLORS"]
 
@@ -71,7 +72,8 @@ def report_figures(study: dict) -> dict[str, dict]:
     data = []
     window = None
     for a in algos:
-        rec = tr.get(a, {}).get("circular_pointing")
+        # the first pointing recording (traces are keyed by recording id, which is the user's)
+        rec = next((v for v in tr.get(a, {}).values() if v.get("kind") == "circular_pointing"), None)
         if rec is None:
             continue
         t = np.asarray(rec["t_s"])
@@ -100,4 +102,4 @@ def report_figures(study: dict) -> dict[str, dict]:
     figs["pointing_trace"] = {"data": data, "layout": {
         "title": {"text": f"Index MCP flexion in one pointing trial, subject {study['subjects'][0]} (Fig. 8A)"},
         "xaxis": {"title": {"text": "time (s)"}}, "yaxis": {"title": {"text": "degrees"}}}}
-    return figs
+    return plotly_text(figs)  # subject ids and grasp labels are the user's text

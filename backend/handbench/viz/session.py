@@ -7,6 +7,7 @@ import numpy as np
 
 from handbench.metrics.paper import PAPER_EXCLUDED_GRASPS
 from handbench.viz.report import COLORS, LABELS
+from handbench.viz.text import plotly_text
 
 __all__ = ["session_figures"]
 
@@ -47,4 +48,4 @@ def session_figures(result: dict) -> dict[str, dict]:
     figs["pointing_rmse"] = {"data": [_bar(a, [f"trial {i + 1}" for i in range(n_trials)],
                                            metrics[a]["pointing_rmse_per_trial_deg"]) for a in algos],
                              "layout": _layout("Circular pointing: index MCP flexion RMSE per trial (Fig. 8B)")}
-    return figs
+    return plotly_text(figs)  # grasp labels are the user's text

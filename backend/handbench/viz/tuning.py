@@ -9,6 +9,7 @@ import numpy as np
 from handbench.filters.registry import spec
 from handbench.optimise import edge_warnings, log_gains
 from handbench.viz.report import COLORS, LABELS
+from handbench.viz.text import plotly_text
 
 __all__ = ["tuning_figures"]
 
@@ -82,9 +83,9 @@ def tuning_figures(result: dict) -> dict[str, dict]:
                       "yaxis": {"title": {"text": "error (°)"}}, "legend": {"orientation": "h", "y": -0.32, "yanchor": "top"}}
         warn = edge_warnings(r)
         if warn:  # said on the figure too (the report has no table beside it)
-            layout["annotations"] = [{"text": "⚠ " + "<br>⚠ ".join(warn), "xref": "paper", "yref": "paper", "x": 0,
+            layout["annotations"] = [{"text": "⚠ " + "\n⚠ ".join(warn), "xref": "paper", "yref": "paper", "x": 0,
                                       "y": 1.0, "xanchor": "left", "yanchor": "bottom", "showarrow": False,
                                       "align": "left", "font": {"size": 10, "color": "#b45309"}}]
             layout["margin"] = {"t": 60 + 14 * len(warn)}
         figs[f"surface-{name}"] = {"data": data, "layout": layout}
-    return figs
+    return plotly_text(figs)  # subject ids are the user's text
