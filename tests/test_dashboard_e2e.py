@@ -99,6 +99,10 @@ def test_upload_tune_view_export(service, browser, tmp_path):
         m.type == "error" and not m.text.startswith("Failed to load resource: the server responded with a status of 4"))
         else None)
     page.on("response", lambda r: errors.append(f"{r.status} {r.url}") if r.status >= 500 else None)
+    # every session opened here has a run, done or under way: "no finished run yet. [Process it]"
+    # must never show (it did beside "processing: ekf 17 %", #35)
+    page.add_init_script("""new MutationObserver(() => { if (document.querySelector('[data-testid=no-run]'))
+        window.__noRunSeen = (window.__noRunSeen || 0) + 1; }).observe(document, {childList: true, subtree: true});""")
     page.goto(service + "/")
     page.get_by_role("heading", name="Sessions").wait_for()
     page.locator("[data-testid=sessions] tbody tr").first.wait_for()  # the list is fetched after the page
@@ -110,6 +114,7 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
                            " return e && e.data && e.data.length >= 2; }", timeout=600000)
     assert page.get_by_test_id("trace-vqf").count() == 1  # VQF, beyond the paper, beside the three
+    assert page.evaluate("window.__noRunSeen || 0") == 0
     page.get_by_role("link", name="Sessions").click()
     page.get_by_role("heading", name="Sessions").wait_for()
 
@@ -166,6 +171,7 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
                            " return e && e.data && e.data.length >= 2; }", timeout=60000)
     page.get_by_test_id("rec-error-madgwick").wait_for()
+    assert page.evaluate("window.__noRunSeen || 0") == 0
     before, err_before = madgwick_trace(page), page.get_by_test_id("rec-error-madgwick").inner_text()
     ekf_before = page.get_by_test_id("rec-error-ekf").inner_text()
     # the 3D view connected through the service's proxy

@@ -4,6 +4,7 @@ service does not recompile); old folders go; the user's NUMBA_CACHE_DIR and an u
 are respected.  (Each call here leaves numba's own settings alone — ``reload_numba=False`` — so the
 rest of the test session keeps compiling into handbench's folder.)"""
 
+import json
 import os
 
 import handbench
@@ -67,3 +68,41 @@ def test_handbench_itself_uses_its_digest_folder():
     assert os.environ["NUMBA_CACHE_DIR"].endswith(expected)  # (fails where the user set NUMBA_CACHE_DIR)
     assert numba.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
     assert handbench.__version__
+
+
+def test_after_the_set_up_warm_up_the_sample_compiles_nothing(tmp_path):
+    """#35: ``scripts/setup`` runs ``python -m handbench.warmup``, which compiles every kernel the
+    sample's processing and the live path use into this source's cache folder and marks it.  A
+    fresh process then processes the sample (every filter, traces) and compiles the live kernels
+    with not one cache miss in any of handbench's compiled functions: the first ``scripts/run``
+    loads machine code instead of compiling it (measured: 173 s cold, 2.4 s warm, quiet machine)."""
+    import subprocess
+    import sys
+
+    import pytest
+
+    from handbench.warmup import cache_dir, is_warm
+
+    if cache_dir() is None or not is_warm():
+        pytest.skip("the cache is not warm here (HANDBENCH_NO_WARMUP, or NUMBA_CACHE_DIR set elsewhere)")
+    code = r"""
+import sys, json
+from numba.core.registry import CPUDispatcher
+from handbench.warmup import _evaluate_sample, compile_live_kernels
+_evaluate_sample(lambda s: None)
+compile_live_kernels()
+misses = {}
+for name, mod in list(sys.modules.items()):
+    if not name.startswith("handbench"):
+        continue
+    for attr, obj in vars(mod).items():
+        if isinstance(obj, CPUDispatcher) and obj.stats.cache_misses:
+            misses[f"{name}.{attr}"] = sum(obj.stats.cache_misses.values())
+hits = sum(sum(obj.stats.cache_hits.values()) for name, mod in list(sys.modules.items()) if name.startswith("handbench")
+           for obj in vars(mod).values() if isinstance(obj, CPUDispatcher))
+print("RESULT " + json.dumps({"misses": misses, "hits": hits}))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))[7:])
+    assert out["misses"] == {} and out["hits"] > 20, out

@@ -178,8 +178,15 @@ class Jobs:
                 executor.close()
 
     def _work(self, rid: str, sid: str, params: dict) -> None:
+        from handbench.filters.registry import labels
+        from handbench.warmup import is_warm
+
         filters = params["filters"]
-        steps = ["calibration"] + list(filters)
+        names = labels(optical=False)
+        # what the page shows while it waits: the step in words, and why the first run is slow
+        compiling = "" if is_warm() else " (compiling its kernels: first run after an install or an update)"
+        steps = [f"calibrating the sensors{compiling}"] + [
+            f"filtering with {names.get(f, f)}, {i + 1} of {len(filters)}{compiling}" for i, f in enumerate(filters)]
         done = {"n": 0}
         stop = self._cancel[rid]
 
@@ -187,11 +194,11 @@ class Jobs:
             if stop.is_set():
                 raise Cancelled()
             done["n"] = min(done["n"] + 1, len(steps))
-            nxt = steps[done["n"]] if done["n"] < len(steps) else "metrics"
+            nxt = steps[done["n"]] if done["n"] < len(steps) else "computing the metrics"
             self.store.update_run(rid, progress=done["n"] / (len(steps) + 1), step=nxt)
 
         try:
-            self.store.update_run(rid, status="running", step="calibration", progress=0.0)
+            self.store.update_run(rid, status="running", step=steps[0], progress=0.0)
             ev = self.evaluator(sid, params["method"])
             progress("calibration")
             result = ev.evaluate(filters, params["overrides"], traces=False, progress=progress)

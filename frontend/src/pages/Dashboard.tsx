@@ -68,6 +68,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
   const [viewer, setViewer] = useState<ViewerAddress | null>(null);
   const [layout3d, setLayout3d] = useState<"side_by_side" | "overlay">("side_by_side");
   const [working, setWorking] = useState<RunInfo | null>(null);
+  const [runsKnown, setRunsKnown] = useState(false); // the runs were read once: "no run yet" is true, not unknown
   const [exportFormat, setExportFormat] = useState<ExportFormat>("csv");
   const [exporting, setExporting] = useState(false);
   const exportingRef = useRef(false); // a second click before the re-render cannot start a second export
@@ -93,6 +94,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     }
     const last = [...runs].reverse().find((r) => r.status === "done") ?? null;
     setRun(last);
+    setRunsKnown(true);
     if (last) {
       const { data, error } = await api.GET("/api/runs/{run_id}/result", { params: { path: { run_id: last.id } } });
       if (error) return setError(errorText(error));
@@ -368,7 +370,9 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       {reporting && <Progress label={reporting.step} fraction={reporting.fraction} testId="report-progress" />}
       {error && <p className="error" role="alert">{error}</p>}
       {rec?.imperfect && <p className="warning" data-testid="stream-warning">Glove stream: {rec.imperfect} (gaps shaded in the plots)</p>}
-      {!run && <p>This session has no finished run yet. <button type="button" onClick={() => void rerun()}>Process it</button></p>}
+      {!run && !working && runsKnown && (
+        <p data-testid="no-run">This session has no finished run yet. <button type="button" onClick={() => void rerun()}>Process it</button></p>
+      )}
       {run && result && gains && (
         <>
           <section className="gain-row">
