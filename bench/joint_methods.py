@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from handbench import pipeline
+from handbench.export.opensense import PLACEMENTS
 from handbench.kinematics.joints import METHODS, imu_joint_angles, method_problem
-from handbench.kinematics.opensense import PLACEMENTS
 from handbench.pipeline import Evaluator, make_params
 from handbench.simulate.realism import Realism
 from handbench.simulate.session import write_subject

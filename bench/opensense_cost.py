@@ -4,7 +4,7 @@
 
 On each measured recording of a session (default: the bundled sample), one filter at the paper's
 gains: the CPU time of the filter, of the anatomical method on its orientations (compiled, mean of
-5 runs) and of OpenSense (IMUPlacer + IK, :mod:`handbench.kinematics.opensense`) solving every
+5 runs) and of OpenSense (IMUPlacer + IK, :mod:`handbench.export.opensense`) solving every
 ``stride``-th frame and interpolating between; and, for each stride > 1, how far its angles are
 from the stride-1 ones (mean, 99th percentile and maximum over every sample and DoF).  The mean
 bounds what the stride changes in any mean absolute error (|mean|a − t| − mean|b − t|| ≤
@@ -20,8 +20,8 @@ import numpy as np
 
 from handbench.api.app import SAMPLE_SESSION
 from handbench.export.collect import default_recordings
+from handbench.export.opensense import opensense_joint_angles
 from handbench.kinematics.joints import imu_joint_angles
-from handbench.kinematics.opensense import opensense_joint_angles
 from handbench.pipeline import Evaluator, make_params
 
 

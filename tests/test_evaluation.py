@@ -209,10 +209,14 @@ def test_evaluate_cli(tmp_path, capsys):
                  "--method", "paper", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert "static DoF error" in text and "pointing RMSE" in text and "joint angles: paper" in text
-    doc = json.loads(out.read_text())
+    raw = out.read_text()
+    # strict JSON (#33): the optical reference's gaps are null, not NaN tokens that JSON.parse and jq refuse
+    doc = json.loads(raw, parse_constant=lambda c: pytest.fail(f"a {c} token in the JSON"))
     assert doc["algorithms"]["madgwick"]["params"]["beta"] == 0.05
     tr = doc["traces"]["ekf"]["circular_pointing"]
     assert len(tr["t_s"]) == len(tr["imu_deg"]) and "optical_deg" in tr
+    gaps = sum(v is None for row in tr["optical_deg"] for v in row)
+    assert gaps > 0  # the sample's occluded markers: there are gaps, written as null
     assert main(["evaluate", str(root), "--set", "kalman.gain=1"]) == 2
     assert "unknown filter 'kalman'" in capsys.readouterr().err
     assert main(["evaluate", str(root), "--filters", "ekf", "--set", "madgwick.beta=1"]) == 2

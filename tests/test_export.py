@@ -18,11 +18,12 @@ import pandas as pd
 import pytest
 
 from handbench.api.app import SAMPLE_SESSION
-from handbench.export import export_session, require_opensim, write_export
+from handbench.export import require_opensim
 from handbench.export.collect import OPTICAL, collect
 from handbench.export.files import check_out_dir, safe_name, unique_names
 from handbench.export.mot import write_mot
 from handbench.export.osim import fingertip_names, marker_locations, tip_locations, write_osim
+from handbench.exporting import export_session, write_export
 from handbench.kinematics.quaternion import quat_rotate
 from handbench.model import load_hand_model
 from handbench.pipeline import Evaluator

@@ -1,5 +1,5 @@
 """The joint-angle method ``opensense`` (OpenSim's IMUPlacer + orientation-tracking IK on the hand
-model, :mod:`handbench.kinematics.opensense`) against known answers: sensor orientations made by
+model, :mod:`handbench.export.opensense`) against known answers: sensor orientations made by
 handbench's forward kinematics from known joint angles come back as those angles; the in-memory IK
 is what OpenSim's own ``IMUInverseKinematicsTool`` computes from the same files; the method is
 selectable from the CLI and the API; without the ``opensim`` package every way in says how to
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from handbench.export import require_opensim
-from handbench.kinematics.opensense import opensense_joint_angles, placement_offsets
+from handbench.export.opensense import opensense_joint_angles, placement_offsets
 from handbench.kinematics.quaternion import quat_from_axis_angle, quat_mul
 from handbench.model import load_hand_model
 

@@ -16,8 +16,9 @@ is ending; handbench closes its files, pools and temporary folders explicitly, n
 from __future__ import annotations
 
 import gc
-import sys
 from collections.abc import Sequence
+
+from handbench._process import exit_with
 
 __all__ = ["exit_with", "run"]
 
@@ -33,13 +34,6 @@ def run(argv: Sequence[str] | None = None) -> None:
         if enabled:
             gc.enable()
     exit_with(main(argv))
-
-
-def exit_with(code: int) -> None:
-    """Exit with ``code``, the interpreter's teardown without a last pass over every object (it
-    flushes its streams itself)."""
-    gc.freeze()
-    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from collections.abc import Sequence
 
 from handbench import __version__
 from handbench.filters import FILTERS, PAPER_FILTERS
+from handbench.jsonio import dumps as strict_json
 from handbench.kinematics.joints import METHODS
 from handbench.simulate.effects import EFFECTS as REALISM_EFFECTS
 
@@ -65,7 +65,7 @@ def _cmd_broad(args: argparse.Namespace) -> int:
     if args.json:
         doc = {"trials": result["trials"], "mean_total_rmse_deg": result["mean_total_rmse_deg"],
                "filter": result["filter"], "params": result["params"]}
-        print(json.dumps(doc, indent=2))
+        print(strict_json(doc, indent=2))
         return 0
     print(f"filter: {result['filter']}  params: " +
           ", ".join(f"{k}={v}" for k, v in result["params"].items()))
@@ -102,12 +102,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
         session = load_session(args.session)
     except SessionError as e:
         if args.json:
-            print(json.dumps({"valid": False, "errors": [vars(i) for i in e.issues]}, indent=2))
+            print(strict_json({"valid": False, "errors": [vars(i) for i in e.issues]}, indent=2))
             return 1
         return _print_session_error(args.session, e)
     doc = summarise(session)
     if args.json:
-        print(json.dumps(doc, indent=2))
+        print(strict_json(doc, indent=2))
         return 0
     print("\n".join(check_lines(doc)))
     return 0
@@ -194,7 +194,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         doc["stored"] = str(stored) if stored else None
         for m in doc["magnetometer"].values():  # the figure samples are not parameters
             m.pop("sample_raw"), m.pop("sample_cal")
-        print(json.dumps(doc, indent=1))
+        print(strict_json(doc, indent=1))
         return 0
     print(f"calibration of session {session.subject_id}" + (f" (stored in {stored})" if stored else
                                                            " (a .zip: not stored)"))
@@ -266,7 +266,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         out = Path(args.json)
         tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(result), encoding="utf-8")
+        tmp.write_text(strict_json(result), encoding="utf-8")
         tmp.replace(out)
     from handbench.metrics.table_ii import metric
 
@@ -383,9 +383,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from handbench.export import export_session, export_steps, export_study
     from handbench.export.collect import check_filters
     from handbench.export.files import check_out_dir
+    from handbench.exporting import export_session, export_steps, export_study
     from handbench.io.session import SessionError
     from handbench.study import find_sessions
 
@@ -608,6 +608,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover - python -m handbench.cli (the console script: handbench.__main__)
-    from handbench.__main__ import exit_with
+    from handbench._process import exit_with
 
     exit_with(main())

@@ -49,7 +49,7 @@ class Evaluator:
     ``"anatomical"`` (the fingers' flexion from the segments' tilts, the rest from the relative
     rotation), ``"relative"`` (every DoF from the relative rotation), ``"paper"`` (difference of
     roll angles) or ``"opensense"`` (OpenSim's IMU placement and inverse kinematics on the hand
-    model, :mod:`handbench.kinematics.opensense`; needs the ``opensim`` extra — without it the
+    model, :mod:`handbench.export.opensense`; needs the ``opensim`` extra — without it the
     constructor raises a ``ValueError`` saying how to install it).  With ``"opensense"`` the joint
     angles cost far more than the filters (docs/science.md: measured), and the live retune path
     recomputes them too: a retuned recording takes that long, with the same answer as a run."""
@@ -91,7 +91,7 @@ class Evaluator:
         self._tuned_lock = threading.Lock()
         self._first_use: dict[str, threading.Lock] = {}  # per recording: its tune inputs made once (:meth:`retune`)
         self.joint_cpu_s: dict = {}  # (filter, params, recording) → CPU time (s) of its joint angles
-        #: OpenSense's placement (:data:`handbench.kinematics.opensense.PLACEMENTS`; bench/joint_methods.py compares them)
+        #: OpenSense's placement (:data:`handbench.export.opensense.PLACEMENTS`; bench/joint_methods.py compares them)
         self.opensense_placement = "anatomical"
 
     # ---- cached steps -------------------------------------------------------------------
@@ -237,11 +237,11 @@ class Evaluator:
                                                cancelled=cancelled, what=f"{filter_name} on {rec_id}", split=split), at)
 
     def _opensense(self, key, *, pooled: bool, cancelled):
-        """One filter run's joint angles by OpenSense (:mod:`handbench.kinematics.opensense`), at
+        """One filter run's joint angles by OpenSense (:mod:`handbench.export.opensense`), at
         :data:`OPENSENSE_STRIDE`; its CPU time goes to :attr:`joint_cpu_s`."""
         import time
 
-        from handbench.kinematics.opensense import opensense_joint_angles
+        from handbench.export.opensense import opensense_joint_angles
 
         filter_name, params, rec_id = key
         q, _ = self.orientations(filter_name, params, rec_id, pooled=pooled, cancelled=cancelled)

@@ -88,9 +88,9 @@ def _evaluate_sample(progress: Callable[[str], None]) -> None:
     import shutil
     import tempfile
 
-    from handbench.api.app import SAMPLE_SESSION
     from handbench.filters import registry
     from handbench.pipeline import Evaluator
+    from handbench.resources import SAMPLE_SESSION
 
     with tempfile.TemporaryDirectory(prefix="handbench-warm-") as tmp:
         copy = Path(tmp) / "S01"

@@ -23,13 +23,12 @@ from handbench.api.security import Guard, allowed_hosts
 from handbench.api.settings import Settings, check_exposure
 from handbench.api.storage import Store
 from handbench.api.viewers import Viewers
+from handbench.resources import FRONTEND_DIST, SAMPLE_SESSION
 
 __all__ = ["create_app", "write_openapi", "SAMPLE_SESSION"]
 
-SAMPLE_SESSION = Path(__file__).resolve().parents[3] / "sample_data" / "simulated" / "S01"
 log = logging.getLogger("handbench.api")
 SAMPLE_NAME = "sample session"  # the name the bundled sample is stored under on first start
-FRONTEND_DIST = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -9,19 +9,19 @@ and of the sensors' orientations, in the formats of the field (``docs/formats.md
 - ``c3d``: the angles as C3D angle points with the glove's events (:mod:`handbench.export.c3d`).
 
 Every export also writes ``export.json`` (units, algorithms and gains, recordings, clocks,
-provenance, the files).  No HTTP, no plots: the CLI, the service and the dashboard call
-:func:`export_session` / :func:`export_study`.  Output folders: :mod:`handbench.export.files`.
+provenance, the files).  No HTTP, no plots.  The file formats live here (an adapter layer: it
+reads finished joint angles, :class:`~handbench.export.collect.SessionAngles`); evaluating a
+session for them is :mod:`handbench.exporting`'s (:func:`~handbench.exporting.export_session`,
+:func:`~handbench.exporting.export_study`), which the CLI and the service call.  Output folders:
+:mod:`handbench.export.files`.  The OpenSense joint-angle method (OpenSim's IMU placer and IK on
+the hand model) is :mod:`handbench.export.opensense`.
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from handbench.optional import require_opensim
 
-from handbench.export.collect import OPTICAL, SessionAngles, check_filters, collect
-
-__all__ = ["FORMATS", "export_session", "export_study", "export_steps", "write_export", "check_format", "require_opensim"]
+__all__ = ["FORMATS", "check_format", "require_opensim"]
 
 #: format → what it holds (the CLI's and the API's choices)
 FORMATS = {
@@ -32,131 +32,7 @@ FORMATS = {
 }
 
 
-def require_opensim():
-    """The ``opensim`` module (the optional extra), or an ``ImportError`` saying how to get it.
-    Writing the exports never needs it; reading them back with OpenSim does (the tests), and so
-    does the joint-angle method ``opensense`` (:mod:`handbench.kinematics.opensense`)."""
-    try:
-        import opensim
-    except ImportError as e:
-        raise ImportError("OpenSim's Python package is not installed: pip install 'handbench[opensim]' "
-                          "(in a checkout: pip install -e 'backend[opensim]'; OpenSim 4.6; scripts/setup installs it)") from e
-    return opensim
-
-
 def check_format(fmt: str) -> str:
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {str(fmt)[:20]!r}; choose from {', '.join(FORMATS)}")
     return fmt
-
-
-def _writer(fmt: str):
-    from handbench.export.c3d import write_c3d_session
-    from handbench.export.mot import write_mot_session
-    from handbench.export.sto import write_sto_session
-    from handbench.export.tidy import write_tidy_csv
-
-    return {"csv": write_tidy_csv, "mot": write_mot_session, "sto": write_sto_session, "c3d": write_c3d_session}[fmt]
-
-
-def export_steps(n_recordings: int, n_filters: int, fmt: str) -> int:
-    """How many times :func:`export_session` calls ``progress`` (for a progress bar's total)."""
-    return n_recordings * (n_filters + 2)  # each filter, the optical reference (or its absence), the file(s)
-
-
-def _sidecar(sa: SessionAngles, fmt: str, files: list[Path], out: Path) -> dict:
-    from handbench.filters.registry import labels
-
-    lab = labels()
-    recs = []
-    for r in sa.recordings:
-        entry = {"id": r.id, "kind": r.kind, "rate_hz": r.rate_hz, "samples": int(r.t_s.shape[0]),
-                 "t0_s": float(r.t_s[0]), "t1_s": float(r.t_s[-1]), "events": len(r.events)}
-        if r.optical_rad is not None:
-            entry["optical"] = {"frames": int(r.optical_t_s.shape[0]), "dofs": list(r.optical_dofs),
-                                "vicon_clock": r.vicon_sync}
-        recs.append(entry)
-    return {
-        "format": "handbench-export", "version": 1, "written_as": fmt, "subject": sa.subject,
-        "hand_length_m": sa.hand_length_m,
-        "units": {"time": "s (the glove's clock; the optical reference's VICON frames put on it by the synchronisation: "
-                          "frame j at offset_s + j / (rate (1 + drift)))",
-                  "angle": "deg" if fmt != "sto" else None, "quaternion": "w,x,y,z, unit" if fmt == "sto" else None},
-        "joint_angles_method": sa.method, "dofs": list(sa.model.joint_names),
-        "algorithms": {**{f: {"label": lab.get(f, f), "params": sa.params[f]} for f in sa.filters},
-                       **({} if fmt == "sto" else {OPTICAL: {"label": "optical reference (VICON markers through "
-                                                                     "handbench's marker model)"}})},
-        "recordings": recs, "provenance": sa.provenance,
-        "files": sorted(str(p.relative_to(out)) for p in files),
-    }
-
-
-def write_export(sa: SessionAngles, out: str | Path, fmt: str, progress=None) -> list[Path]:
-    """Write ``sa`` in ``fmt`` into the folder ``out`` (which must exist), and ``export.json``."""
-    from handbench.export.files import write_text
-
-    out = Path(out)
-    files = _writer(check_format(fmt))(sa, out, progress)
-    files.append(write_text(out / "export.json", json.dumps(_sidecar(sa, fmt, files, out), indent=1) + "\n"))
-    return files
-
-
-def export_session(session: str | Path | None, out: str | Path, fmt: str, *, recordings: Sequence[str] | None = None,
-                   filters: Sequence[str] | None = None, overrides: dict[str, dict] | None = None,
-                   method: str = "anatomical", force: bool = False, evaluator=None,
-                   progress: Callable[[str], None] | None = None) -> list[Path]:
-    """Export one session (a folder or .zip) into the folder ``out`` (created; refused when it
-    holds anything unless ``force``).  ``recordings`` default to the measured ones, ``filters`` to
-    every registered filter; ``evaluator``: an :class:`~handbench.pipeline.Evaluator` of the
-    session to reuse (its caches; ``session`` is then not read and may be None).  Returns the
-    files written."""
-    from handbench.export.files import check_out_dir, prepare_out_dir
-    from handbench.pipeline import Evaluator
-
-    check_format(fmt)
-    filters = check_filters(filters)
-    check_out_dir(out, force=force)  # before the work
-    ev = evaluator or Evaluator(session, method=method)
-    sa = collect(ev, filters, overrides, recordings, orientations=fmt == "sto", progress=progress)
-    folder = prepare_out_dir(out, force=force)
-    return write_export(sa, folder, fmt, progress)
-
-
-def export_study(paths, out: str | Path, fmt: str, *, filters: Sequence[str] | None = None,
-                 overrides: dict[str, dict] | None = None, method: str = "anatomical", force: bool = False,
-                 progress: Callable[[str], None] | None = None, on_session: Callable[[str], None] | None = None) -> dict:
-    """Export every session of a study (:func:`handbench.pipeline.find_sessions`) into
-    ``out/<subject>/``.  A session that cannot be exported is left out with its reason (as a
-    study's report does).  Returns ``{"written": {subject: [files]}, "excluded": [{session, reason}]}``; ``on_session(path)`` after each
-    session, written or not."""
-    from handbench.export.files import prepare_out_dir, unique_names
-    from handbench.io.session import SessionError
-    from handbench.pipeline import Evaluator
-    from handbench.study import find_sessions
-
-    check_format(fmt)
-    filters = check_filters(filters)
-    sessions = find_sessions(paths)
-    root = prepare_out_dir(out, force=force)
-    written: dict[str, list[Path]] = {}
-    excluded = []
-    names: dict[str, str] = {}
-    for s in sessions:
-        try:
-            ev = Evaluator(s, method=method)
-            sa = collect(ev, filters, overrides, None, orientations=fmt == "sto", progress=progress)
-        except SessionError as e:
-            excluded.append({"session": str(s), "reason": "invalid session: " + "; ".join(str(i) for i in e.issues[:3])})
-        except ValueError as e:
-            excluded.append({"session": str(s), "reason": str(e)})
-        else:
-            if sa.subject in written:
-                excluded.append({"session": str(s), "reason": f"a second session of subject {sa.subject}"})
-            else:
-                names = unique_names([*names, sa.subject])
-                folder = root / names[sa.subject]
-                folder.mkdir(exist_ok=True)
-                written[sa.subject] = write_export(sa, folder, fmt, progress)
-        if on_session:
-            on_session(str(s))
-    return {"written": written, "excluded": excluded}

@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 
 from handbench.filters._lanes import BLOCK, store_block
-from handbench.kinematics.joints import _joint_angles
+from handbench.kinematics.joints import joint_angles_kernel
 
 __all__ = ["angle_buffers", "decompose"]
 
@@ -27,7 +27,7 @@ def decompose(qb, i0, at, k0, k1, sens, pos, qc, ob, prox, dist, rest, flex_row,
     ``s`` at lane ``pos[s]``) decomposed into the columns ``k0:k1`` of ``out``."""
     if k1 > k0:
         store_block(qb, i0, at, k0, k1, k0, sens, pos, qc)
-        _joint_angles(qc, prox, dist, rest, flex_row, abd_row, mode, ob, k1 - k0)
+        joint_angles_kernel(qc, prox, dist, rest, flex_row, abd_row, mode, ob, k1 - k0)
         for r in range(out.shape[0]):
             for k in range(k1 - k0):
                 out[r, k0 + k] = ob[r, k]

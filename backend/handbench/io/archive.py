@@ -202,7 +202,7 @@ def extract_session(path: Path, dest: Path, *, read_manifest) -> Path:
     ``session.json``.  ``read_manifest(bytes) -> list[str]`` parses the manifest (raising
     ``ValueError`` for a bad one) and returns the files it names, relative to its folder; only
     those are extracted (a named file missing from the archive is left for the loader to report)."""
-    from handbench.io.session import MAX_MANIFEST_BYTES
+    from handbench.io.limits import MAX_MANIFEST_BYTES
 
     try:
         declared = _declared_directory(path)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["MAX_COLUMNS", "MAX_HEADER_BYTES", "MAX_PARQUET_FOOTER_BYTES", "MAX_TABLE_VALUES", "TableTooLarge",
+__all__ = ["MAX_COLUMNS", "MAX_HEADER_BYTES", "MAX_MANIFEST_BYTES", "MAX_PARQUET_FOOTER_BYTES", "MAX_TABLE_VALUES", "TableTooLarge",
            "csv_header_columns", "line_count", "max_table_values", "parquet_metadata", "parquet_rows",
            "too_many_values"]
 
@@ -24,6 +24,8 @@ MAX_TABLE_VALUES = 2**27
 #: a CSV header's bytes and columns at most (a glove of 18 sensors has 163)
 MAX_HEADER_BYTES = 1024**2
 MAX_COLUMNS = 10_000
+#: a session manifest's (``session.json``'s) bytes at most, on disk or in an archive before it is inflated
+MAX_MANIFEST_BYTES = 4 * 1024**2
 #: a Parquet footer's bytes at most (its schema and row-group metadata; the simulator's are ≈ 30 kB)
 MAX_PARQUET_FOOTER_BYTES = 16 * 1024**2
 

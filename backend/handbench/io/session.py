@@ -20,7 +20,7 @@ import numpy as np
 
 from handbench.io.archive import short_name
 from handbench.io.c3d import MarkerData, read_c3d_many
-from handbench.io.limits import TableTooLarge, csv_header_columns, line_count, parquet_metadata, parquet_rows, too_many_values
+from handbench.io.limits import MAX_MANIFEST_BYTES, TableTooLarge, csv_header_columns, line_count, parquet_metadata, parquet_rows, too_many_values
 from handbench.io.stream import StreamReport, missing_runs, place_on_grid
 from handbench.model.hand import load_hand_model
 
@@ -38,7 +38,6 @@ G = 9.80665
 _GYR = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 _ACC = {"m/s^2": 1.0, "g": G}
 _MAG = {"uT": 1.0, "nT": 1e-3, "mT": 1e3, "G": 100.0}
-MAX_MANIFEST_BYTES = 4 * 1024**2
 MAX_JSON_DEPTH = 16
 MAX_NUMBER_DIGITS = 40
 MAX_RECORDINGS = 64

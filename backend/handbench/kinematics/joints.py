@@ -45,7 +45,7 @@ Three methods (``imu_joint_angles(method=…)``):
   kinematics on the subject's hand model — every DoF at once, least squares over all the sensors,
   with the model's joint constraints (hinges, two-DoF MCPs, no twist).  Needs the optional
   ``opensim`` package and the model and times, so it is not computed here:
-  :mod:`handbench.kinematics.opensense` (the :class:`~handbench.pipeline.Evaluator` calls it).
+  :mod:`handbench.export.opensense` (the :class:`~handbench.pipeline.Evaluator` calls it).
   Measured as above (``bench/joint_methods.py --methods anatomical opensense --stride 8``): the
   fingers' flexion at ``--realism paper`` 4.60 / 17.24 / 5.39 / 4.59°, ideal 2.16 / 8.37 / 2.70 /
   0.83° — it fits whole orientations, so the phalanges' heading drift enters as in ``"relative"``
@@ -65,7 +65,7 @@ from handbench.kinematics._atan2 import atan2
 from handbench.kinematics.quaternion import quat_to_matrix
 
 __all__ = ["flexion_abduction", "imu_joint_angles", "JointPairs", "JOINT_CHAIN", "METHODS", "OPENSIM_METHODS",
-           "method_problem"]
+           "joint_angles_kernel", "method_problem"]
 
 #: proximal and distal sensor of each DoF (the hand unit a finger's MCP is measured against)
 JOINT_CHAIN = {
@@ -79,7 +79,7 @@ JOINT_CHAIN = {
 #: segment pairs whose joint has two DoFs (flexion and abduction); the others are hinges
 #: the joint-angle methods (module docstring); the first is the default
 METHODS = ("anatomical", "relative", "paper", "opensense")
-#: the methods solved by OpenSim (:mod:`handbench.kinematics.opensense`), not by :func:`imu_joint_angles`
+#: the methods solved by OpenSim (:mod:`handbench.export.opensense`), not by :func:`imu_joint_angles`
 OPENSIM_METHODS = ("opensense",)
 #: the ones that decompose the relative rotation
 DECOMPOSITIONS = ("anatomical", "relative")
@@ -99,7 +99,7 @@ def flexion_abduction(q_prox: np.ndarray, q_dist: np.ndarray, rest: np.ndarray |
     qs = np.ascontiguousarray(np.stack([qp.reshape(-1, 4), qd.reshape(-1, 4)]).transpose(0, 2, 1))  # (2, 4, N)
     r = np.array([1.0, 0.0, 0.0, 0.0]) if rest is None else np.asarray(rest, dtype=np.float64).reshape(4)
     out = np.empty((2, qs.shape[2]))
-    _joint_angles(qs, np.array([0]), np.array([1]), r[None], np.array([0]), np.array([1 if abduction else -1]),
+    joint_angles_kernel(qs, np.array([0]), np.array([1]), r[None], np.array([0]), np.array([1 if abduction else -1]),
                   np.array([mode], dtype=np.int64), out, qs.shape[2])
     return out[0].reshape(shape), out[1].reshape(shape) if abduction else None
 
@@ -183,7 +183,7 @@ def _moded(a, b, r, fo, ao, rotated, abduction, mode, m):  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _joint_angles(qs, prox, dist, rest, flex_row, abd_row, mode, out, m):  # pragma: no cover - compiled
+def joint_angles_kernel(qs, prox, dist, rest, flex_row, abd_row, mode, out, m):  # pragma: no cover - compiled
     """Every segment pair's flexion (and abduction where ``abd_row ≥ 0``) into rows of ``out``,
     for the first ``m`` samples.
     ``qs`` is component-major ``(S, 4, N)`` and ``out`` DoF-major, so every load and store in the
@@ -300,7 +300,7 @@ class JointPairs:
 
     def compute(self, qs: np.ndarray, out: np.ndarray) -> None:
         """The angles of component-major orientations ``qs`` (S, 4, N) into ``out``."""
-        _joint_angles(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, self.mode, out, qs.shape[2])
+        joint_angles_kernel(qs, self.prox, self.dist, self.rest, self.flex_row, self.abd_row, self.mode, out, qs.shape[2])
 
     def halves(self) -> tuple[JointPairs, JointPairs]:
         """The pairs in two alternating halves, whose angles two threads compute side by side
@@ -339,7 +339,7 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if method in OPENSIM_METHODS:
-        raise ValueError(f"{method!r} needs the hand model and the times: handbench.kinematics.opensense")
+        raise ValueError(f"{method!r} needs the hand model and the times: handbench.export.opensense")
     idx = {s: i for i, s in enumerate(sensors)}
     if method in DECOMPOSITIONS:
         spec = JointPairs.of(sensors, joint_names, rest, method=method)
@@ -364,7 +364,7 @@ def imu_joint_angles(q: np.ndarray, sensors: tuple[str, ...] | list[str], joint_
 def method_problem(method: str) -> str | None:
     """Why ``method`` cannot run here (its optional package is absent), or None."""
     if method in OPENSIM_METHODS:
-        from handbench.export import require_opensim
+        from handbench.optional import require_opensim
 
         try:
             require_opensim()
@@ -378,7 +378,7 @@ def unmeasured_dofs(bridged: np.ndarray, sensors, joint_names, longest: int) -> 
     of its gyro stream longer than ``longest`` samples — ``bridged`` ``(S, N)`` True where a sample
     was missing and bridged for the filters, whose orientation there is the gyro's guess — or None
     when no gap is that long."""
-    from handbench.io.stream import missing_runs
+    from handbench.io.stream import missing_runs  # the one import up into io: how a stream's gaps are found is io's
 
     long_gap = np.zeros_like(bridged, dtype=bool)
     for si in range(long_gap.shape[0]):  # per sensor, over its runs of bridged samples

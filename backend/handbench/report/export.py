@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import csv
-import json
 import os
 from pathlib import Path
 
-import numpy as np
-
 from handbench.filters.registry import labels
+from handbench.jsonio import dumps
 from handbench.metrics.table_ii import TABLE_II
 
 __all__ = ["LABELS", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
@@ -114,7 +112,7 @@ def _atomic(path: Path, text: str) -> None:
 
 def write_json(study: dict, path: str | Path) -> Path:
     path = Path(path)
-    _atomic(path, json.dumps(study, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+    _atomic(path, dumps(study, default=str))  # strict: a gap is null
     return path
 
 

@@ -5,10 +5,10 @@ beside Table II at the tuned gains (self-contained HTML, plotly.js inlined)."""
 from __future__ import annotations
 
 import html
-import json
 import os
 from pathlib import Path
 
+from handbench.jsonio import dumps
 from handbench.report.export import ALGO_LABELS, table_ii_rows
 from handbench.report.html import _CSS, figure_html
 from handbench.viz.tuning import tuning_figures
@@ -76,6 +76,6 @@ def write_tuning_html(result: dict, path: str | Path) -> Path:
 def write_tuning_json(result: dict, path: str | Path) -> Path:
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(result), encoding="utf-8")
+    tmp.write_text(dumps(result), encoding="utf-8")  # strict: a gap is null
     os.replace(tmp, path)
     return path

@@ -87,8 +87,8 @@ def _zipped(folder: Path, files, path: Path) -> Path:
 
 
 def _build(app, session_id: str, subject: str, body: ExportRequest):
-    from handbench.export import export_session
     from handbench.export.files import safe_name
+    from handbench.exporting import export_session
 
     ev = evaluator_or_409(app, session_id, body.method)
     with _scratch(app.state.store) as tmp:
@@ -125,8 +125,8 @@ async def export_study_files(request: Request, study_id: str, body: StudyExportR
 def _build_study(app, study: dict, filters: list[str], fmt: str):
     import json
 
-    from handbench.export import export_study
     from handbench.export.files import safe_name
+    from handbench.exporting import export_study
 
     store = app.state.store
     params = study["params"]

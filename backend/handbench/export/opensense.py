@@ -134,9 +134,9 @@ def opensense_joint_angles(q: np.ndarray, sensors, model, t_s: np.ndarray, *, ra
     leave there (``hand.osim``, ``calibration.sto``, ``orientations.sto`` — the IK's input, in the
     ground frame — and ``hand_placed.osim``, the placed model), e.g. to run OpenSim's own tools on
     them; by default a private temporary folder, removed."""
-    from handbench.export import require_opensim
     from handbench.export.osim import write_osim
     from handbench.kinematics.joints import JOINT_CHAIN, imu_joint_angles
+    from handbench.optional import require_opensim
 
     osim = require_opensim()
     q = np.asarray(q, dtype=np.float64)
