@@ -63,7 +63,7 @@ def test_first_start_imports_the_sample(client):
     assert len(s) == 1 and s[0]["subject"] == "S01" and len(s[0]["recordings"]) == 7
     # … and processes it, so the dashboard has results at once
     runs = client.get(f"/api/sessions/{s[0]['id']}/runs").json()
-    assert len(runs) == 1 and runs[0]["params"]["filters"] == ["ekf", "gncf", "madgwick", "vqf"]
+    assert len(runs) == 1 and runs[0]["params"]["filters"] == ["ekf", "gncf", "madgwick", "vqf", "chain"]
     assert wait(client, runs[0]["id"])["status"] == "done"
 
 
@@ -271,8 +271,8 @@ def test_upload_as_files_in_one_request(client):
 
 def test_filters_describe_the_paper_gains(client):
     info = {f["name"]: f for f in client.get("/api/filters").json()}
-    assert set(info) == {"ekf", "gncf", "madgwick", "vqf"}
-    assert [n for n, f in info.items() if f["beyond_paper"]] == ["vqf"] and "beyond the paper" in info["vqf"]["label"]
+    assert set(info) == {"ekf", "gncf", "madgwick", "vqf", "chain"}
+    assert [n for n, f in info.items() if f["beyond_paper"]] == ["vqf", "chain"] and "beyond the paper" in info["vqf"]["label"]
     for name, f in info.items():
         p = make_params(name)
         for g in f["gains"]:

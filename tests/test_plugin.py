@@ -83,7 +83,7 @@ def test_the_example_plugin_is_everywhere(installed, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
     out = json.loads(line[len("RESULT "):])
-    assert out["registry"] == ["ekf", "gncf", "madgwick", "vqf", "mahony"]  # built-ins, then the plug-in
+    assert out["registry"] == ["ekf", "gncf", "madgwick", "vqf", "chain", "mahony"]  # built-ins, then the plug-in
     assert out["cli"] == 0 and '"mean_total_rmse_deg"' in r.stdout
     assert out["grid"] == {"kp": [0.1, 0.3, 1.0, 3.0], "ki": [0.0, 0.01, 0.05]}
     assert "mahony" in out["hands"]

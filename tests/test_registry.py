@@ -10,7 +10,7 @@ from handbench.filters.registry import FilterSpec, colors, gain, labels, registe
 
 
 def test_the_built_ins_in_the_papers_order():
-    assert list(registry()) == ["ekf", "gncf", "madgwick", "vqf"]
+    assert list(registry()) == ["ekf", "gncf", "madgwick", "vqf", "chain"]
     assert PAPER_FILTERS == ("ekf", "gncf", "madgwick") and BEYOND_PAPER == ("vqf",)
     assert {n: v[0] for n, v in FILTERS.items()} == {n: s.params for n, s in registry().items()}
     assert labels()["gncf"] == "GN+CF" and labels()["optical"] == "optical (VICON)"

@@ -140,7 +140,7 @@ def test_viewer_routes_send_the_evaluators_angles(service):
     assert r.status_code == 422 and r.json()["code"] == "invalid_gain"
     r = c.post(f"/api/sessions/{sid}/viewer", json={"recording": "circular_pointing", "t_s": 5.0})
     assert r.status_code == 200, r.text
-    assert r.json()["hands"] == ["ekf", "gncf", "madgwick", "optical", "vqf"] and r.json()["url"] == f"/viewer/{sid}/"
+    assert r.json()["hands"] == ["chain", "ekf", "gncf", "madgwick", "optical", "vqf"] and r.json()["url"] == f"/viewer/{sid}/"
     r = c.patch(f"/api/sessions/{sid}/viewer", json={"t_s": 7.3})
     assert r.json()["t_s"] == 7.3
     poses = c.get(f"/api/sessions/{sid}/viewer/poses").json()

@@ -78,7 +78,7 @@ def test_the_wheel_serves_the_api(installed):
             assert proc.poll() is None and time.time() - t0 < 120, (installed / "serve.log").read_text()
             time.sleep(0.3)
         filters = httpx.get(f"http://127.0.0.1:{port}/api/filters").json()
-        assert [f["name"] for f in filters] == ["ekf", "gncf", "madgwick", "vqf"]
+        assert [f["name"] for f in filters] == ["ekf", "gncf", "madgwick", "vqf", "chain"]
         metrics = httpx.get(f"http://127.0.0.1:{port}/api/metrics").json()
         assert metrics[4]["field"] == "static_dof_error_deg" and metrics[4]["paper"]["madgwick"] == [9.7, 1.28]
         listed = httpx.get(f"http://127.0.0.1:{port}/api/sessions").json()

@@ -140,15 +140,18 @@ class Evaluator:
         found = self._orient.get(key)  # one read: another thread may evict the entry meanwhile
         if found is None:
             g = self.glove(rec_id)
-            fn = spec(filter_name).run
+            fs = spec(filter_name)
+            # a filter of the whole hand gets the sensors' names and all of them at once
+            extra = {"sensors": g.sensors} if fs.whole_hand else {}
+            fn = fs.run
             inputs = self.prepared(rec_id)
             self._warm(filter_name, rec_id, lambda p: fn(p, None, None, rate_hz=g.gyr_rate_hz,
-                                                         acc_rate_hz=g.acc_rate_hz, params=params))
+                                                         acc_rate_hz=g.acc_rate_hz, params=params, **extra))
 
             def run(sel=slice(None)):
                 t0 = time.thread_time()  # CPU time of this thread: filters may run side by side
                 out = fn(inputs.sensors(sel), None, None, rate_hz=g.gyr_rate_hz, acc_rate_hz=g.acc_rate_hz,
-                         params=params)
+                         params=params, **extra)
                 return out.quat_wxyz, time.thread_time() - t0
 
             def join(parts):  # component-major: a filter giving a view of (S, 4, N) is copied, not transposed
@@ -157,7 +160,8 @@ class Evaluator:
 
             half = len(g.sensors) // 2
             found = self._run(run, pooled=pooled, cancelled=cancelled, what=f"{filter_name} on {rec_id}",
-                              split=(lambda i: run(slice(0, half) if i == 0 else slice(half, None)), join))
+                              split=None if fs.whole_hand else (
+                                  lambda i: run(slice(0, half) if i == 0 else slice(half, None)), join))
             self._orient[key] = found
         return found
 

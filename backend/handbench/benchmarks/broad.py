@@ -143,6 +143,9 @@ def run_broad(paths: Sequence[str | Path], filter_name: str, overrides: dict[str
     from handbench.io.broad import check_broad_path, read_broad
 
     params = make_params(filter_name, overrides)
+    if spec(filter_name).whole_hand:
+        raise ValueError(f"{filter_name} fuses a whole glove's sensors with the hand's joint constraints; a BROAD "
+                         f"trial is one sensor (use it with a session: handbench evaluate)")
     fn = spec(filter_name).run
     paths = [check_broad_path(p) for p in paths]  # a missing file or a wrong kind fails before the work
 

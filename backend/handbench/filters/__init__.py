@@ -14,6 +14,7 @@ their ranges and grids, cost); ``FILTERS`` maps the names used by the CLI and th
 from __future__ import annotations
 
 from handbench.filters._common import FilterResult, params_replace
+from handbench.filters.chain import ChainParams, chain
 from handbench.filters.ekf import EKFParams, ekf
 from handbench.filters.gncf import GNCFParams, gncf
 from handbench.filters.madgwick import MadgwickParams, madgwick
@@ -21,7 +22,7 @@ from handbench.filters.registry import FilterSpec, register, registry, spec
 from handbench.filters.vqf_filter import VQFParams, vqf
 
 __all__ = ["FILTERS", "PAPER_FILTERS", "BEYOND_PAPER", "SYNC_REFERENCE", "FilterResult", "FilterSpec", "MadgwickParams", "GNCFParams",
-           "EKFParams", "VQFParams", "madgwick", "gncf", "ekf", "vqf", "make_params", "run_filter", "register",
+           "EKFParams", "VQFParams", "ChainParams", "madgwick", "gncf", "ekf", "vqf", "chain", "make_params", "run_filter", "register",
            "registry", "spec"]
 
 # the built-in filters: one registration each (the paper's three, then comparators beyond it)
@@ -39,6 +40,10 @@ register(FilterSpec("madgwick", "Madgwick", "#1f77b4", MadgwickParams, madgwick,
                     description="Madgwick's gradient-descent filter with gyro-bias drift compensation (§II.C.3)"))
 register(FilterSpec("vqf", "VQF (beyond the paper)", "#2ca02c", VQFParams, vqf, beyond_paper=True,
                     description="VQF (Laidig & Seel 2023), a state-of-the-art comparator"))
+register(FilterSpec("chain", "Hand chain (beyond the paper)", "#8c564b", ChainParams, chain, beyond_paper=True,
+                    cost=1.5, whole_hand=True,
+                    description="every segment at once: VQF's tilt per segment, headings from the magnetometers "
+                                "where undisturbed and from the hand's hinge and 2-DoF joint constraints"))
 
 #: the filter (at the paper's gains) whose joint angles find each recording's VICON clock: one fixed
 #: reference, whatever is evaluated (handbench.pipeline.Evaluator.sync)
@@ -67,8 +72,10 @@ def make_params(name: str, overrides: dict[str, object] | None = None):
 
 
 def run_filter(name: str, gyr, acc, mag=None, *, rate_hz: float, acc_rate_hz: float | None = None,
-               params=None, q0=None) -> FilterResult:
-    """Run filter ``name`` with ``params`` (default: the paper's)."""
+               params=None, q0=None, sensors=None) -> FilterResult:
+    """Run filter ``name`` with ``params`` (default: the paper's); ``sensors`` (the sensors' names)
+    reach a filter that fuses the whole hand (:attr:`FilterSpec.whole_hand`)."""
     s = spec(name)
+    extra = {"sensors": sensors} if s.whole_hand else {}
     return s.run(gyr, acc, mag, rate_hz=rate_hz, acc_rate_hz=acc_rate_hz,
-                 params=s.params() if params is None else params, q0=q0)
+                 params=s.params() if params is None else params, q0=q0, **extra)

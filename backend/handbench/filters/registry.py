@@ -83,7 +83,10 @@ class FilterSpec:
     ``"module:function"`` of a kernel ``(Prepared, params, JointPairs) -> angles`` that gives the
     joint angles without the orientations (:mod:`handbench.fused.madgwick_angles`), and
     ``streamed_part`` of its two-thread form's first half ``(Prepared, params, Part, q) -> None``,
-    the orientations of half the lanes (:func:`handbench.fused.two_threads`)."""
+    the orientations of half the lanes (:func:`handbench.fused.two_threads`).  ``whole_hand``: the
+    filter estimates every sensor of a recording at once (from the hand's joint constraints): its
+    ``run`` also takes ``sensors=`` (the glove's sensor names, in the inputs' order), it is never
+    split across threads by sensor, and single-sensor data (BROAD) cannot run it."""
 
     name: str
     label: str
@@ -95,6 +98,7 @@ class FilterSpec:
     streamed: str | None = None
     streamed_part: str | None = None
     description: str = ""
+    whole_hand: bool = False
 
     def gains(self) -> list[tuple[str, Gain, float]]:
         """``(field name, Gain, default)`` of every tunable gain, in field order."""
