@@ -177,6 +177,37 @@ def live_path(repeat: int) -> dict[str, dict[str, tuple[float, float]]]:
     return out
 
 
+def chain_live_path(repeat: int) -> dict[str, tuple[float, float]]:
+    """The hand-chain filter's live tune on the sample's pointing recording (issue #30: ≤ 30 ms of
+    server time): its joint angles at a new τ_joint (the tilt cores reused, ``handbench.filters.chain``)
+    and at a new τ_acc (everything again), on the shared pool as a tune call runs them.  Median
+    wall-clock and CPU seconds."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from handbench.filters import make_params
+    from handbench.pipeline import Evaluator
+    from handbench.resources import SAMPLE_SESSION
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        ev = Evaluator(shutil.copytree(SAMPLE_SESSION, Path(tmp) / "S01", ignore=shutil.ignore_patterns("calibration.json")))
+        rec = "circular_pointing"
+        ev.imu_angles("chain", make_params("chain"), rec)  # compile, lay out, the cores at the paper's τ_acc
+        for gain, base in (("tau_joint", 1.0), ("tau_acc", 3.0)):
+            times, cpu = [], []
+            for i in range(repeat):
+                params = make_params("chain", {gain: base * (1.0 + 0.01 * (i + 1))})
+                t0, c0 = time.perf_counter(), time.process_time()
+                ev.imu_angles("chain", params, rec, pooled=True)
+                times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
+                ev.forget("chain", params, rec)
+            out[gain] = statistics.median(times), statistics.median(cpu)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
@@ -221,6 +252,9 @@ def main() -> None:
             print(f"live path {name}: tune call (the samples it reads, pool idle: two threads) {1000 * t:.1f} ms, "
                   f"CPU {1000 * c:.1f} ms (target ≤ 10 ms: {'met' if t <= 0.010 else 'NOT met'}); every sample, "
                   f"two threads {1000 * ta:.1f} ms (CPU {1000 * ca:.1f}), one thread {1000 * t1:.1f} ms (CPU {1000 * c1:.1f})")
+        for gain, (t, c) in chain_live_path(max(args.repeat, 7)).items():
+            print(f"live path chain, a new {gain} on the sample's circular pointing: {1000 * t:.1f} ms, CPU {1000 * c:.1f} ms "
+                  f"(target ≤ 30 ms: {'met' if t <= 0.030 else 'NOT met'})")
 
 
 if __name__ == "__main__":

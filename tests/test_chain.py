@@ -128,3 +128,19 @@ def test_registered_with_gains_and_refused_on_single_sensors(tmp_path):
 
     with pytest.raises(ValueError, match="a BROAD trial is one sensor"):
         run_broad([tmp_path / "x.hdf5"], "chain")
+
+
+def test_a_tune_of_the_heading_gains_reuses_the_tilt_cores_with_the_same_bits():
+    """The tilt cores depend on τ_acc alone: kept with the inputs (one entry), a run at new heading
+    gains reuses them — and gives exactly the bits a run from fresh inputs gives."""
+    from handbench.filters._common import prepare_inputs
+    from handbench.filters.chain import ChainParams
+
+    rs, gyr, acc = _finger(11, 3, seconds=20.0)
+    names = ("I_PRX", "I_INT", "I_DST")
+    kept = prepare_inputs(gyr, acc, None, rate_hz=RATE, acc_rate_hz=RATE, q0=None)
+    for params in (ChainParams(), ChainParams(tau_joint=0.3), ChainParams(tau_acc=1.0, tau_joint=0.3)):
+        reused = chain(kept, None, None, rate_hz=RATE, acc_rate_hz=RATE, params=params, sensors=names).quat_wxyz
+        fresh = chain(gyr, acc, None, rate_hz=RATE, acc_rate_hz=RATE, params=params, sensors=names).quat_wxyz
+        assert np.array_equal(reused, fresh)
+        assert kept._derived["chain_core"][0] == (params.tau_acc, names)

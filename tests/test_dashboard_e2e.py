@@ -296,7 +296,7 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     hands = set(poses)
     assert "optical" not in hands and {"ekf", "gncf", "madgwick", "vqf"} <= hands, hands
     frame.locator("canvas").first.wait_for(timeout=30000)  # the 3D view still draws (not blank)
-    assert page.get_by_test_id("dof-rmse-madgwick").inner_text() == "no VICON for this joint here"
+    assert page.get_by_test_id("dof-rmse-madgwick").inner_text() == "this recording has no VICON"
 
     # the address keeps recording and joint: a reload shows the same view; the picker names joints
     # by finger and offers a whole finger (its DoFs in one plot, one row each)

@@ -205,3 +205,22 @@ def test_the_committed_sample_session_is_what_the_simulator_writes(tmp_path):
             assert np.array_equal(a.points_m, b.points_m, equal_nan=True) and np.isnan(a.points_m).any()
         else:  # the manifest and the truth files: the same bytes
             assert new.read_bytes() == old.read_bytes(), name
+
+
+def test_first_subject_numbers_the_ids_and_leaves_the_data(tmp_path, capsys):
+    """#35: a second simulated study need not clash with the sample's S01: ``--first-subject 9``
+    names the subjects S09, S10 — with exactly the samples the seed gives S01, S02."""
+    from handbench.cli import main
+    from handbench.io.session import load_session
+    from handbench.simulate.session import simulate_study
+
+    a = simulate_study(tmp_path / "a", 2, 4, "short", workers=1)
+    b = simulate_study(tmp_path / "b", 2, 4, "short", workers=1, first_subject=9)
+    assert [p.name for p in a] == ["S01", "S02"] and [p.name for p in b] == ["S09", "S10"]
+    for pa, pb in zip(a, b):
+        sa, sb = load_session(pa, read_vicon=False), load_session(pb, read_vicon=False)
+        assert sb.subject_id == pb.name
+        for ra, rb in zip(sa.recordings, sb.recordings):
+            assert np.array_equal(ra.glove.gyr_rad_s, rb.glove.gyr_rad_s)
+    assert main(["simulate", "--subjects", "2", "--first-subject", "0", "--out", str(tmp_path / "c")]) == 2
+    assert "--first-subject must be a whole number from 1" in capsys.readouterr().err

@@ -4,10 +4,9 @@
 process's start-up and exit.  The command line's imports (numba, numpy, handbench: ≈ 90,000
 objects tracked by the collector, none of them garbage) and numba's first dispatches allocate
 enough to trigger the collector's passes, each over everything allocated so far, and at exit the
-interpreter runs one more over every object left.  Measured on ``handbench broad`` over 30 BROAD
-trials (2-core machine, medians of 7): 1.66 s as it was; 1.53 s with the objects frozen before
-exit; 1.46 s with the collector also paused during the imports and their objects frozen after
-them (``gc.freeze``: never traversed again; still freed by reference counting).  The collector is
+interpreter runs one more over every object left; so the collector is paused during the imports,
+their objects frozen after them (``gc.freeze``: never traversed again; still freed by reference
+counting) and everything frozen before exit (the figures: ``docs/performance.md``).  The collector is
 on while the command runs.  What the freeze before exit leaves out is the last pass: garbage in
 reference cycles left at that moment is not collected (its ``__del__`` does not run) — the process
 is ending; handbench closes its files, pools and temporary folders explicitly, not by collection.

@@ -88,7 +88,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
               disable=None) as bar:
         paths = simulate_study(args.out, args.subjects, args.seed, args.protocol, args.format,
                                workers=args.workers, progress=lambda _name: bar.update(1),
-                               gyro_bias_rw_deg=args.gyro_bias_rw, realism=realism)
+                               gyro_bias_rw_deg=args.gyro_bias_rw, realism=realism, first_subject=args.first_subject)
     for p in paths:
         print(p)
     return 0
@@ -468,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "session folder per subject (with truth/ inside).  Deterministic for a seed.")
     p.add_argument("--subjects", type=int, default=8, help="number of subjects (default 8)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--first-subject", type=int, default=1, metavar="N",
+                   help="the first subject's number: ids SN, SN+1, … (default 1; pick another so that a second "
+                        "study's subjects do not clash with the sample's S01 or a first study's)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--protocol", choices=["full", "short"], default="full")
     p.add_argument("--format", choices=["parquet", "csv"], default="parquet", help="glove file format")

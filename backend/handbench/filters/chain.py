@@ -124,7 +124,7 @@ def constraints(sensors) -> list[tuple[int, int, int, np.ndarray]]:
     return out
 
 
-def _six_d(p, params: ChainParams) -> tuple[np.ndarray, np.ndarray]:
+def _six_d(p, tau_acc: float) -> tuple[np.ndarray, np.ndarray]:
     """Each sensor's VQF 6D orientation (NWU, turned onto ``q0``'s heading) and gyro bias."""
     from vqf import VQF
 
@@ -132,12 +132,37 @@ def _six_d(p, params: ChainParams) -> tuple[np.ndarray, np.ndarray]:
     q6 = np.empty((s, n, 4))
     bias = np.empty((s, n, 3))
     for si in range(s):
-        f = VQF(p.dt, p.dt, p.dt, tauAcc=float(params.tau_acc), motionBiasEstEnabled=True, restBiasEstEnabled=True)
+        f = VQF(p.dt, p.dt, p.dt, tauAcc=float(tau_acc), motionBiasEstEnabled=True, restBiasEstEnabled=True)
         res = f.updateBatch(np.ascontiguousarray(p.gyr[si]), _hold(p.acc[si], p.k, n))
         q = convert_earth_frame(res["quat6D"], EarthFrame.ENU, EarthFrame.NWU)
         q6[si] = quat_mul(_twist_z(quat_mul(p.q0[si], quat_conj(q[0]))), q)
         bias[si] = res["bias"]
     return q6, bias
+
+
+def _core(p, tau_acc: float, sensors):
+    """The tilt cores and the joints' axes in their frame: the part of a run that depends on τ_acc
+    alone.  Kept with the inputs (the latest τ_acc only: a live tune of the other gains — the
+    heading's time constants, the field's tolerances — reuses it and costs the heading pass)."""
+    found = p._derived.get("chain_core")
+    if found is not None and found[0] == (tau_acc, sensors):
+        return found[1]
+    n = p.gyr.shape[1]
+    q6, bias = _six_d(p, tau_acc)
+    joints = constraints(sensors) if sensors is not None else []
+    kind = np.array([j[0] for j in joints], dtype=np.int64)
+    prox = np.array([j[1] for j in joints], dtype=np.int64)
+    dist = np.array([j[2] for j in joints], dtype=np.int64)
+    u = np.empty((len(joints), n, 3))
+    v = np.empty((len(joints), n, 3))
+    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    for e, (kd, pi, di, rest) in enumerate(joints):
+        axis = quat_rotate(rest, z if kd == HINGE else x)  # in the proximal segment's frame
+        u[e] = quat_rotate(q6[pi], np.broadcast_to(axis, (n, 3)))
+        v[e] = quat_rotate(q6[di], np.broadcast_to(z, (n, 3)))
+    core = (q6, bias, kind, prox, dist, u, v)
+    p._derived["chain_core"] = ((tau_acc, sensors), core)  # one entry: replaced, never grown
+    return core
 
 
 def _mag_evidence(p, q6: np.ndarray, params: ChainParams) -> tuple[np.ndarray, np.ndarray]:
@@ -226,19 +251,7 @@ def chain(gyr: np.ndarray, acc: np.ndarray, mag: np.ndarray | None = None, *, ra
     s, n, _ = p.gyr.shape
     if sensors is not None and len(sensors) != s:
         raise ValueError(f"{len(sensors)} sensor names for {s} sensors")
-    q6, bias = _six_d(p, params)
-    joints = constraints(sensors) if sensors is not None else []
-    e_n = len(joints)
-    kind = np.array([j[0] for j in joints], dtype=np.int64)
-    prox = np.array([j[1] for j in joints], dtype=np.int64)
-    dist = np.array([j[2] for j in joints], dtype=np.int64)
-    u = np.empty((e_n, n, 3))
-    v = np.empty((e_n, n, 3))
-    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
-    for e, (kd, pi, di, rest) in enumerate(joints):
-        axis = quat_rotate(rest, z if kd == HINGE else x)  # in the proximal segment's frame
-        u[e] = quat_rotate(q6[pi], np.broadcast_to(axis, (n, 3)))
-        v[e] = quat_rotate(q6[di], np.broadcast_to(z, (n, 3)))
+    q6, bias, kind, prox, dist, u, v = _core(p, params.tau_acc, tuple(sensors) if sensors is not None else None)
     heading, ok = _mag_evidence(p, q6, params)
     delta = np.empty((s, n))
     _headings(kind, prox, dist, u, v, heading, ok, p.k, min(1.0, p.dt / params.tau_joint),

@@ -98,7 +98,9 @@ class SimulatedRecording:
 
 
 def draw_subject(index: int, seed: int, model: HandModel | None = None, *,
-                 gyro_bias_rw_deg: float = 0.005) -> tuple[Subject, np.random.Generator]:
+                 gyro_bias_rw_deg: float = 0.005, first_subject: int = 1) -> tuple[Subject, np.random.Generator]:
+    """Subject ``index`` of ``seed`` (its draws depend on those two only) and its generator; its id
+    is ``S<first_subject + index>`` (so that a second study's subjects need not clash with a first's)."""
     rng = np.random.default_rng([seed, index])
     hl = float(np.clip(rng.normal(0.194, 0.011), 0.165, 0.225))  # paper: 19.4 ± 1.1 cm
     model = model or load_hand_model(hl)
@@ -108,7 +110,7 @@ def draw_subject(index: int, seed: int, model: HandModel | None = None, *,
     frame_mount = Rotation.from_rotvec(np.radians(rng.normal(0.0, 0.5, size=(n, 3)))).as_quat(scalar_first=True)
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(3), indexing="ij"), -1).reshape(-1, 2)[:n]
     frame_pos = np.column_stack([grid[:, 0] * 0.03 - 0.075, grid[:, 1] * 0.03 - 0.03, np.zeros(n)])
-    subject = Subject(id=f"S{index + 1:02d}", hand_length_m=hl, style_deg=rng.normal(0.0, 3.0, size=20),
+    subject = Subject(id=f"S{index + first_subject:02d}", hand_length_m=hl, style_deg=rng.normal(0.0, 3.0, size=20),
                       heading_rad=float(rng.uniform(-np.pi, np.pi)), mount=mount, frame_mount=frame_mount,
                       frame_position_m=frame_pos, errors=draw_sensor_errors(n, rng, gyro_bias_rw_deg=gyro_bias_rw_deg), vicon=draw_vicon_setup(rng))
     return subject, rng
@@ -138,11 +140,11 @@ def _hammer_field(model: HandModel, motion: RecordingMotion, p_ws: np.ndarray) -
 
 
 def simulate_subject_recordings(index: int, seed: int, protocol: str = "full", *, gyro_bias_rw_deg: float = 0.005,
-                                realism: Realism | None = None
+                                realism: Realism | None = None, first_subject: int = 1
                                 ) -> tuple[Subject, HandModel, list[SimulatedRecording]]:
     """Everything about one simulated subject, in memory.  ``realism``: the profile (default ideal)."""
     real = realism or Realism()
-    subject, rng = draw_subject(index, seed, gyro_bias_rw_deg=gyro_bias_rw_deg)
+    subject, rng = draw_subject(index, seed, gyro_bias_rw_deg=gyro_bias_rw_deg, first_subject=first_subject)
     model = load_hand_model(subject.hand_length_m)
     rr = None if real.is_ideal else {e: effect_rng(seed, index, e) for e in EFFECTS}
     calib = calibration_offsets(model, real, rr["calibration_posture"]) if rr else None
@@ -201,13 +203,14 @@ def simulate_subject_recordings(index: int, seed: int, protocol: str = "full", *
 
 
 def write_subject(out_dir: str | Path, index: int, seed: int, protocol: str = "full",
-                  fmt: str = "parquet", gyro_bias_rw_deg: float = 0.005, realism: Realism | None = None) -> Path:
+                  fmt: str = "parquet", gyro_bias_rw_deg: float = 0.005, realism: Realism | None = None,
+                  first_subject: int = 1) -> Path:
     """Simulate subject ``index`` and write ``out_dir/<id>/`` (session) with ``truth/`` inside.
     ``gyro_bias_rw_deg``: the gyro-bias random walk (°/s/√s; MPU-9150-like by default);
     ``realism``: the profile (default ideal; a non-ideal one is recorded in the provenance)."""
     real = realism or Realism()
     subject, model, recs = simulate_subject_recordings(index, seed, protocol, gyro_bias_rw_deg=gyro_bias_rw_deg,
-                                                       realism=real)
+                                                       realism=real, first_subject=first_subject)
     rng_loss, rng_jitter = effect_rng(seed, index, "packet_loss"), effect_rng(seed, index, "timestamp_jitter")
     root = Path(out_dir) / subject.id
     for sub in ("glove", "vicon", "truth"):
@@ -294,9 +297,13 @@ def _write_one(args):
 def simulate_study(out_dir: str | Path, n_subjects: int, seed: int, protocol: str = "full",
                    fmt: str = "parquet", workers: int | None = None,
                    progress: Callable[[str], None] | None = None, *, gyro_bias_rw_deg: float = 0.005,
-                   realism: Realism | None = None) -> list[Path]:
+                   realism: Realism | None = None, first_subject: int = 1) -> list[Path]:
     """Write ``n_subjects`` sessions, in parallel processes; identical output for any ``workers``.
-    ``realism``: the simulator's profile (:mod:`handbench.simulate.realism`; default ideal)."""
+    ``realism``: the simulator's profile (:mod:`handbench.simulate.realism`; default ideal);
+    ``first_subject``: the first subject's number (ids ``S<first>``, ``S<first + 1>`` …; the data
+    are the seed's whatever it is)."""
+    if not (isinstance(first_subject, int) and 1 <= first_subject <= 9999 - n_subjects):
+        raise ValueError(f"--first-subject must be a whole number from 1 to {9999 - n_subjects}, got {first_subject!r}")
     if not 1 <= n_subjects <= 200:
         raise ValueError(f"--subjects must be from 1 to 200, got {n_subjects}")
     if protocol not in ("full", "short"):
@@ -306,13 +313,13 @@ def simulate_study(out_dir: str | Path, n_subjects: int, seed: int, protocol: st
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     if not 0.0 <= gyro_bias_rw_deg <= 1.0:
         raise ValueError(f"the gyro-bias random walk must be 0 to 1 °/s/√s, got {gyro_bias_rw_deg}")
-    jobs = [(str(out_dir), i, seed, protocol, fmt, gyro_bias_rw_deg, realism) for i in range(n_subjects)]
+    jobs = [(str(out_dir), i, seed, protocol, fmt, gyro_bias_rw_deg, realism, first_subject) for i in range(n_subjects)]
     from handbench.executor import LocalExecutor
 
     workers = workers or min(n_subjects, max(1, math.floor(__import__("os").cpu_count() or 1)))
     ex = LocalExecutor(workers)  # the batch seam (handbench.executor); one process: in this one
     try:
-        done = ex.map(_write_one, jobs, progress=(lambda k: progress(f"S{k:02d}")) if progress else None)
+        done = ex.map(_write_one, jobs, progress=(lambda k: progress(f"S{first_subject + k - 1:02d}")) if progress else None)
     finally:
         ex.close()
     paths = [Path(p) for p in done]

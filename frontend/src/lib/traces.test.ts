@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { decodeArray, errorSeries, rows, timeAxis } from "./traces";
+import { decodeArray, errorSeries, opticalNote, rows, timeAxis } from "./traces";
 
 function encode(values: number[], shape: number[]) {
   const buf = new ArrayBuffer(4 * values.length);
@@ -31,5 +31,19 @@ describe("compact traces", () => {
     const { err, rmse } = errorSeries([1, 2, 3, 4], [1, 0, NaN, 0]);
     expect(Array.from(err)).toEqual([0, 2, NaN, 4]);
     expect(rmse).toBeCloseTo(Math.sqrt((0 + 4 + 16) / 3), 12);
+  });
+});
+
+describe("opticalNote", () => {
+  const optical = ["I_MCP_flex", "I_MCP_abd", "I_PIP", "I_DIP"];
+  it("says the thumb is not measured by the optical reference", () => {
+    expect(opticalNote(["T_IP"], optical, [])).toMatch(/^this joint is not measured by the optical reference/);
+    expect(opticalNote(["T_CMC_flex", "T_MCP", "T_IP"], optical, [])).toMatch(/^these joints are not measured/);
+  });
+  it("tells occlusion from a DoF the markers never give, and names a partly measured set's gaps", () => {
+    expect(opticalNote(["I_PIP"], optical, [Number.NaN])).toBe("no VICON frames of this joint in this recording");
+    expect(opticalNote(["I_PIP"], [], [])).toBe("this recording has no VICON");
+    expect(opticalNote(["I_PIP"], optical, [2.5])).toBeNull();
+    expect(opticalNote(["I_PIP", "T_IP"], optical, [2.5])).toBe("not measured by the optical reference: T_IP");
   });
 });

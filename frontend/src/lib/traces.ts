@@ -51,3 +51,19 @@ export function errorSeries(a: ArrayLike<number>, b: ArrayLike<number>): { err: 
   }
   return { err, rmse: k ? Math.sqrt(s / k) : NaN };
 }
+
+/** What the optical reference says about the DoFs on a plot: nothing where its marker set gives none of
+ * them (the thumb: handbench's VICON marker model has no thumb angles), or no frames here (occluded). */
+export function opticalNote(dofs: readonly string[], opticalDofs: readonly string[], rmse: readonly number[]): string | null {
+  if (!opticalDofs.length) return "this recording has no VICON";
+  const measured = dofs.filter((d) => opticalDofs.includes(d));
+  if (!measured.length) {
+    return `${dofs.length > 1 ? "these joints are" : "this joint is"} not measured by the optical reference `
+      + "(its marker model gives the fingers' MCP, PIP and DIP angles, none of the thumb's)";
+  }
+  if (!rmse.some(Number.isFinite)) return "no VICON frames of this joint in this recording";
+  if (measured.length < dofs.length) {
+    return `not measured by the optical reference: ${dofs.filter((d) => !opticalDofs.includes(d)).join(", ")}`;
+  }
+  return null;
+}

@@ -16,7 +16,7 @@ import { coalesce, type Coalesced } from "../lib/coalesce";
 import { choiceLabel, chosenDofs, dofGroups } from "../lib/dofs";
 import { gainsSummary, overrides, sameGains } from "../lib/gains";
 import { extent, niceRange, traceFigure, type Segment, type Series } from "../lib/tracefig";
-import { rows, timeAxis } from "../lib/traces";
+import { opticalNote, rows, timeAxis } from "../lib/traces";
 import { readViewState, viewHash } from "../lib/urlstate";
 
 type RunResult = Schemas["RunResult"];
@@ -419,12 +419,14 @@ const TracePanel = memo(function TracePanel({ algorithm, dofs, shown, base, yRan
     ? traceFigure({ label: LABELS[algorithm], color: COLORS[algorithm], dofs, shown, base, yRange, gaps, segments })
     : { fig: { data: [], layout: {} }, rmse: [] as number[] }), [algorithm, dofs, shown, base, yRange, gaps, segments]);
   const rmse = drawn.rmse.filter(Number.isFinite);
+  const note = shown ? opticalNote(dofs, shown.opticalDofs, drawn.rmse) : null;
   return (
     <div className="trace">
       <Plot fig={drawn.fig} testId={`trace-${algorithm}`} cursor={cursor} height={dofs.length > 1 ? 170 + 110 * dofs.length : 280} />
       <p className="num">
         <span data-testid={`dof-rmse-${algorithm}`}>
-          {!rmse.length ? "no VICON for this joint here" : dofs.length === 1 ? `RMSE ${fmt(drawn.rmse[0])}°` : `RMSE ${drawn.rmse.map((r) => fmt(r)).join(" / ")}°`}
+          {!rmse.length ? note : dofs.length === 1 ? `RMSE ${fmt(drawn.rmse[0])}°` : `RMSE ${drawn.rmse.map((r) => fmt(r)).join(" / ")}°`}
+          {rmse.length > 0 && note ? ` · ${note}` : ""}
         </span>
         {headline.label && <> · <span data-testid={`rec-error-${algorithm}`}>{headline.label} {fmt(headline.value)}°</span></>}
       </p>

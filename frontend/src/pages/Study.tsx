@@ -5,6 +5,7 @@ import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
 import { ALGORITHMS, BEYOND_PAPER, LABELS } from "../lib/algorithms";
 import { settle } from "../lib/poll";
+import { duplicateSubjects } from "../lib/subjects";
 import { Optimise } from "./Optimise";
 
 type Stats = Schemas["StudyStatistics"];
@@ -75,6 +76,7 @@ export function StudyPage() {
     await load();
   };
 
+  const dupes = duplicateSubjects(sessions, chosen);
   const toggle = (id: string) => setChosen((c) => {
     const n = new Set(c);
     if (n.has(id)) n.delete(id);
@@ -103,7 +105,13 @@ export function StudyPage() {
             include {LABELS[a]}
           </label>
         ))}
-        <button type="button" onClick={create} disabled={chosen.size < 3}>Create study ({chosen.size} chosen)</button>
+        {dupes.length > 0 && (
+          <p className="warning" role="alert" data-testid="study-duplicates">
+            {dupes.map((d) => `Subject ${d.subject} is chosen ${d.sessions.length} times (${d.sessions.join(", ")})`).join("; ")}:
+            a study compares different subjects — keep one session of each.
+          </p>
+        )}
+        <button type="button" onClick={create} disabled={chosen.size < 3 || dupes.length > 0}>Create study ({chosen.size} chosen)</button>
       </fieldset>
       {error && <p className="error" role="alert">{error}</p>}
       <h2>Studies</h2>
