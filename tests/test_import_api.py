@@ -153,3 +153,29 @@ def test_a_sensor_file_on_another_clock_answers_422_naming_it(client, original, 
     assert "sensor_calibration/R_DST.csv" in r.json()["message"] and "do not overlap" in r.json()["message"]
     assert {s["id"] for s in client.get("/api/sessions").json()} == before
     assert client.delete(f"/api/imports/{p['id']}").status_code == 204
+
+
+def test_c3d_labels_that_are_not_utf8_are_decoded_not_a_500(client, tmp_path):
+    """Issue #34 finding 3: one cp1252 byte (an ``é``, a ``°``) in a C3D's analog labels answered
+    500 on upload (the label reached the JSON answer as a lone surrogate).  Decoded as Windows-1252
+    where it is not UTF-8: the proposal names the channels as the lab's PC wrote them."""
+    import ezc3d
+
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100.0]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ["m1"]
+    c["data"]["points"] = np.ones((4, 1, 200))
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [100.0]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ["gyroXX.x", "gyroXX.y", "gyroXX.z"]
+    c["parameters"]["ANALOG"]["UNITS"]["value"] = ["degXs"] * 3
+    c["data"]["analogs"] = np.zeros((1, 3, 200))
+    c.write(str(tmp_path / "a.c3d"))
+    raw = (tmp_path / "a.c3d").read_bytes()
+    for ax in b"xyz":
+        raw = raw.replace(b"gyroXX." + bytes([ax]), b"gyr\xe9\xb0o." + bytes([ax]))  # cp1252 'é°', same length
+    raw = raw.replace(b"degXs", b"deg\xb0s")
+    r = client.post("/api/imports", files=[("files", ("S9/static_grasps.c3d", raw, "application/octet-stream"))])
+    assert r.status_code == 201, r.text
+    body = r.json()
+    assert body["columns_by_file"]["static_grasps.c3d"] == ["gyré°o.x", "gyré°o.y", "gyré°o.z"]
+    assert client.delete(f"/api/imports/{body['id']}").status_code == 204

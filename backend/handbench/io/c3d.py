@@ -53,6 +53,18 @@ class AnalogData:
     point_rate_hz: float
 
 
+def _text(s: str) -> str:
+    """A C3D string parameter as text.  The format has no encoding: ezc3d hands on the bytes, and
+    Python keeps bytes that are not UTF-8 as lone surrogates, which no JSON, HTML or file name can
+    hold.  The bytes are read as UTF-8 where they are, else as Windows-1252 (what a Vicon or
+    Qualisys PC writes an ``é`` or ``°`` in); a byte that is neither becomes U+FFFD."""
+    raw = str(s).encode("utf-8", "surrogateescape")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return raw.decode("cp1252", errors="replace")
+
+
 def read_c3d_analogs(path: str | Path, *, timeout_s: float = 60.0) -> AnalogData:
     """The analog channels of one C3D file (parsed in a child process, like :func:`read_c3d`);
     ``ValueError`` saying what is wrong (the message names no path)."""
@@ -74,13 +86,13 @@ def read_c3d_analogs(path: str | Path, *, timeout_s: float = 60.0) -> AnalogData
         raise ValueError("the file has no analog channels")
     if not (math.isfinite(rate) and 0 < rate <= 100_000):
         raise ValueError(f"ANALOG:RATE {rate!r} is not a sampling rate")
-    labels = [lbl.strip() for lbl in meta["labels"]]
+    labels = [_text(lbl).strip() for lbl in meta["labels"]]
     if len(labels) < n:
         raise ValueError(f"ANALOG:LABELS names {len(labels)} channels, the data hold {n}")
     pad = lambda xs: tuple((list(xs) + [""] * n)[:n])  # noqa: E731 — DESCRIPTIONS and UNITS are optional
-    return AnalogData(labels=tuple(labels[:n]), descriptions=pad(d.strip() for d in meta["descriptions"]),
-                      units=pad(u.strip() for u in meta["units"]), rate_hz=float(rate), values=values,
-                      point_labels=tuple(str(lbl).split(":")[-1].strip() for lbl in meta["point_labels"]),
+    return AnalogData(labels=tuple(labels[:n]), descriptions=pad(_text(d).strip() for d in meta["descriptions"]),
+                      units=pad(_text(u).strip() for u in meta["units"]), rate_hz=float(rate), values=values,
+                      point_labels=tuple(_text(lbl).split(":")[-1].strip() for lbl in meta["point_labels"]),
                       point_rate_hz=float(meta["point_rate"]))
 
 
