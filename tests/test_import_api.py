@@ -179,3 +179,40 @@ def test_c3d_labels_that_are_not_utf8_are_decoded_not_a_500(client, tmp_path):
     body = r.json()
     assert body["columns_by_file"]["static_grasps.c3d"] == ["gyré°o.x", "gyré°o.y", "gyré°o.z"]
     assert client.delete(f"/api/imports/{body['id']}").status_code == 204
+
+
+def test_discarding_an_import_while_it_is_written_is_a_409_never_a_500(client, original, tmp_path):
+    """Issue #34 finding 4: ``DELETE /api/imports/{id}`` while its confirm ran answered 500 in the
+    first ≈ 0.5 s.  A discard while the import is being written is refused (409), deterministically;
+    raced for real, every answer is a 2xx or 4xx and the session is stored whole or not at all."""
+    import threading
+
+    src = write_per_sensor({"sensor_calibration": original["sensor_calibration"]}, tmp_path / "S11")
+    p = client.post("/api/imports", files=_files(src)).json()
+    client.app.state.import_progress[p["id"]] = {"step": "reading", "progress": 0.1}  # as a confirm under way
+    try:
+        r = client.delete(f"/api/imports/{p['id']}")
+        assert r.status_code == 409 and "is being written" in r.json()["message"]
+    finally:
+        client.app.state.import_progress.pop(p["id"])
+    before = {s["id"] for s in client.get("/api/sessions").json()}
+    answers = {}
+
+    def confirm():
+        answers["confirm"] = client.post(f"/api/imports/{p['id']}/session",
+                                         json={"mapping": p["mapping"], "subject": "S11", "hand_length_m": 0.19})
+
+    t = threading.Thread(target=confirm)
+    t.start()
+    deletes = []
+    while t.is_alive():
+        deletes.append(client.delete(f"/api/imports/{p['id']}").status_code)
+    t.join()
+    assert all(code in (204, 404, 409) for code in deletes), deletes
+    assert answers["confirm"].status_code in (201, 404, 409), answers["confirm"].text
+    after = {s["id"] for s in client.get("/api/sessions").json()} - before
+    if answers["confirm"].status_code == 201:
+        sid = answers["confirm"].json()["session"]["id"]
+        assert after == {sid} and client.get(f"/api/sessions/{sid}").status_code == 200
+    else:
+        assert after == set()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import errno
 import re
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -34,6 +35,8 @@ from handbench.io.archive import check_name, file_and_folder
 router = APIRouter(prefix="/api/imports", tags=["imports"])
 _ID = re.compile(r"^[0-9a-f]{12}$")
 _KEEP_S = 6 * 3600  # an upload not confirmed within this is dropped
+#: a confirm's start and a discard are one at a time (a discard while the import is written is a 409)
+_LIFECYCLE = threading.Lock()
 _USED = (".csv", ".tsv", ".txt", ".c3d")
 
 
@@ -236,13 +239,18 @@ async def confirm_import(request: Request, import_id: str, body: ImportRequest) 
         step("checked")
         return sid, doc, kinds
 
-    if import_id in progress:
-        raise ApiError(409, "busy", f"import {import_id} is being written already", "import_id")
-    progress[import_id] = {"step": "starting", "progress": 0.0}
+    with _LIFECYCLE:  # against a discard in between: it is refused (409) while the import is written
+        if import_id in progress:
+            raise ApiError(409, "busy", f"import {import_id} is being written already", "import_id")
+        folder = _staged(store, import_id)  # (again: discarded since the first look is a 404)
+        progress[import_id] = {"step": "starting", "progress": 0.0}
     try:
         sid, doc, kinds = await run_in_threadpool(work)
     except ImporterError as e:
         raise _issues(e) from None
+    except FileNotFoundError:  # its staged files went (the 6-hour clean-up): nothing was stored
+        raise ApiError(404, "not_found", f"import {import_id} was discarded while it was being written",
+                       "import_id") from None
     except OSError as e:
         if e.errno in (errno.ENOSPC, errno.EFBIG):
             raise ApiError(507, "disk_full", NO_ROOM, "files") from None
@@ -269,7 +277,13 @@ def import_progress(request: Request, import_id: str) -> ImportProgress:
     return ImportProgress(**state)
 
 
-@router.delete("/{import_id}", status_code=204, responses=error_responses(400, 404))
+@router.delete("/{import_id}", status_code=204, responses=error_responses(400, 404, 409))
 def discard_import(request: Request, import_id: str) -> None:
-    """Drop an upload that is not to be imported."""
-    shutil.rmtree(_staged(request.app.state.store, import_id), ignore_errors=True)
+    """Drop an upload that is not to be imported (409 while its confirmed import is being written:
+    discard the session it makes, or wait)."""
+    with _LIFECYCLE:
+        folder = _staged(request.app.state.store, import_id)
+        if import_id in request.app.state.import_progress:
+            raise ApiError(409, "busy", f"import {import_id} is being written: it can be discarded once it "
+                                        f"has finished (or failed)", "import_id")
+        shutil.rmtree(folder, ignore_errors=True)
