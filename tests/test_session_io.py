@@ -275,3 +275,20 @@ def test_si_units_are_accepted(tmp_path):
     # the same numbers declared as m/s^2 are a unit mismatch
     edit_manifest(root, lambda d: d["glove"]["units"].update(acc={"unit": "m/s^2"}))
     assert "median accelerometer norm is 1 m/s²" in issues_of(root)
+
+
+@pytest.mark.parametrize("value", ["inf", "-inf", "1e400"])
+def test_an_infinite_sample_is_refused_naming_column_and_row(session_dir, value):
+    """Issue #34 finding 5: ``inf`` and ``1e400`` (which parses to inf) in an uploaded glove table
+    were accepted — the gyroscope's bridged, the accelerometer's dropped — while the importer
+    refuses them; a session's table now says where, as the importer does."""
+    p = session_dir / "glove/rest.csv"
+    lines = p.read_text().splitlines()
+    head = lines[0].split(",")
+    col = head.index("I_PRX_gy")
+    row = lines[41].split(",")
+    row[col] = value
+    lines[41] = ",".join(row)
+    p.write_text("\n".join(lines) + "\n")
+    text = issues_of(session_dir)
+    assert "glove/rest.csv: I_PRX_gy: holds an infinite value at data row 41 (1 in all)" in text, text

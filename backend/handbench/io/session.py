@@ -536,6 +536,12 @@ def _read_glove(path, gfile, sensors, mags, gr, ar, k, conv, issues, kind=None) 
         col = df[c]
         if pd.api.types.is_bool_dtype(col) or not (pd.api.types.is_integer_dtype(col) or pd.api.types.is_float_dtype(col)):
             issues.append(SessionIssue(gfile, c, _not_numeric(col)))
+        elif pd.api.types.is_float_dtype(col):
+            inf = np.isinf(col.to_numpy(dtype=np.float64, na_value=np.nan))
+            if inf.any():  # as the importer: a sample not recorded is empty or NaN, never ±inf (or 1e400)
+                issues.append(SessionIssue(gfile, c, f"holds an infinite value at data row {int(np.argmax(inf)) + 1} "
+                                                     f"({int(inf.sum())} in all): a sample the glove did not record is "
+                                                     f"an empty cell or NaN"))
     if len(issues) > n_before:
         return None
     report = StreamReport()
