@@ -463,3 +463,23 @@ def test_a_sensor_on_another_clock_is_refused_before_the_grid_is_allocated(origi
     assert peak < 64 * 1024**2, f"{peak / 1024**2:.0f} MiB for 3 s of 18 sensors"
     r = _cli_import(src, tmp_path / "o", "--detect")
     assert r.returncode == 1 and "Traceback" not in r.stderr and "M_INT.csv" in r.stderr
+
+
+def test_a_mapping_naming_what_the_folder_lacks_is_refused_not_ignored(original, tmp_path):
+    """Issue #34 finding 5: a mapping entry for a column no file has (a typo: ``GyroX (deg/s)`` for
+    ``Gyro X (deg/s)``), a kind for a recording that is not there and a sensor file that does not
+    exist were ignored without a word — the typo dropping that axis's data.  Each is named."""
+    one = {"sensor_calibration": original["sensor_calibration"]}
+    src = write_per_sensor(one, tmp_path / "S07")
+    _, mapping, _ = import_folder(src, tmp_path / "ok", detect=True, hand_length_m=0.19)
+    doc = json.loads(mapping.dumps())
+    doc["columns"][0]["column"] = doc["columns"][0]["column"].replace(" ", "", 1) + "?"  # a typo
+    doc["kinds"]["static_grasp"] = "static_grasps"
+    doc["sensor_files"] = {"H_IMX": "H_IM"}
+    with pytest.raises(ImporterError) as e:
+        import_folder(src, tmp_path / "bad", mapping=Mapping.loads(json.dumps(doc)), hand_length_m=0.19)
+    text = str(e.value)
+    assert f"mapping: {doc['columns'][0]['column']}: no file has this column" in text
+    assert "mapping: kinds: no recording 'static_grasp' in the folder" in text
+    assert "mapping: sensor_files: no file named 'H_IMX' in the folder" in text
+    assert not (tmp_path / "bad").exists()

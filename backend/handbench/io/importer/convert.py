@@ -443,6 +443,7 @@ def write_session(root: Path, recs: list[SourceRecording], tables: dict[str, lis
         issues.append(ImportIssue("subject", "id", "1–128 characters without control characters"))
     model = load_hand_model()
     sensors = model.sensor_names
+    issues += _unused_mapping(recs, tables, mapping, kinds or {})
     kinds = {**mapping.kinds, **(kinds or {})}
     for r in recs:
         kind = kinds.get(r.id) or guess_kind(r.id)
@@ -519,6 +520,29 @@ def write_session(root: Path, recs: list[SourceRecording], tables: dict[str, lis
         if created:
             shutil.rmtree(out, ignore_errors=True)
         raise
+    return out
+
+
+def _unused_mapping(recs: list[SourceRecording], tables: dict[str, list[Table]], mapping: Mapping,
+                    kinds: dict[str, str]) -> list[ImportIssue]:
+    """What the mapping (or the given kinds) names that the folder does not have: a column no file
+    holds, a recording or a sensor file that is not there — said, not ignored (a typo would
+    otherwise drop a sensor's data in silence)."""
+    out = []
+    have = {c for tabs in tables.values() for t in tabs for c in t.columns}
+    for c in mapping.columns:
+        if c.column not in have:
+            out.append(ImportIssue("mapping", c.column, f"no file has this column (the mapping maps it to "
+                                                        f"{c.quantity} {c.axis}{' of ' + c.sensor if c.sensor else ''})"))
+    ids = {r.id for r in recs}
+    for rid in {**mapping.kinds, **kinds}:
+        if rid not in ids:
+            out.append(ImportIssue("mapping", "kinds", f"no recording {rid[:60]!r} in the folder (it has "
+                                                       f"{', '.join(sorted(ids))[:200]})"))
+    stems = {_stem(t.name) for tabs in tables.values() for t in tabs}
+    for stem in mapping.sensor_files:
+        if stem not in stems:
+            out.append(ImportIssue("mapping", "sensor_files", f"no file named {stem[:60]!r} in the folder"))
     return out
 
 
