@@ -216,3 +216,46 @@ def test_discarding_an_import_while_it_is_written_is_a_409_never_a_500(client, o
         assert after == {sid} and client.get(f"/api/sessions/{sid}").status_code == 200
     else:
         assert after == set()
+
+
+def test_staged_imports_are_bounded_in_number_and_bytes_and_swept(tmp_path, original):
+    """Issue #34 finding 6: staged uploads were kept 6 h with no limit on how many (33 were left
+    after a run).  With ``max_staged_imports = 3`` the fourth upload drops the oldest (its id then a
+    404 that says why); a byte budget drops the oldest too, an upload older than 6 hours goes
+    whatever the budget (the sweep runs on every upload and every 10 minutes); a service starting
+    on the data folder finds none left (its store clears ``tmp/`` at start)."""
+    import os
+    import time
+
+    from handbench.api.routes.imports import drop_staged
+
+    settings = Settings(data_dir=tmp_path / "data", import_sample=False, max_upload_mb=20, max_staged_imports=3)
+    src = write_per_sensor({"sensor_calibration": original["sensor_calibration"]}, tmp_path / "S12")
+    files = _files(src)
+    staged = lambda: sorted(p.name[len("import-"):] for p in (tmp_path / "data" / "tmp").glob("import-*"))  # noqa: E731
+    with TestClient(create_app(settings), base_url="http://localhost") as c:
+        ids = []
+        for _ in range(4):
+            r = c.post("/api/imports", files=files)
+            assert r.status_code == 201, r.text
+            ids.append(r.json()["id"])
+            time.sleep(0.02)  # distinct modification times: the oldest is the first
+        assert staged() == sorted(ids[1:])
+        r = c.post(f"/api/imports/{ids[0]}/proposal", json={"columns": []})
+        assert r.status_code == 404 and "only the newest ones are kept" in r.json()["message"]
+        per = sum(f.stat().st_size for f in (tmp_path / "data" / "tmp" / f"import-{ids[1]}").rglob("*") if f.is_file())
+        budget_mb = -(-per // 1024**2)  # the whole MiB at or above one upload
+        assert per <= budget_mb * 1024**2 < 2 * per  # room for exactly one of them
+        store = c.app.state.store
+        tight = Settings(data_dir=tmp_path / "data", import_sample=False, max_staged_import_mb=budget_mb)
+        assert drop_staged(store, tight) == ids[1:3] and staged() == [ids[3]]
+        old = tmp_path / "data" / "tmp" / f"import-{ids[3]}"
+        os.utime(old, (time.time() - 7 * 3600, time.time() - 7 * 3600))
+        c.app.state.import_progress[ids[3]] = {"step": "reading", "progress": 0.5}  # being written: kept
+        assert drop_staged(store, settings, busy=set(c.app.state.import_progress)) == [] and staged() == [ids[3]]
+        c.app.state.import_progress.pop(ids[3])
+        assert drop_staged(store, settings) == [ids[3]] and staged() == []
+        r = c.post("/api/imports", files=files)
+        assert r.status_code == 201
+    with TestClient(create_app(settings), base_url="http://localhost"):
+        assert staged() == []

@@ -39,7 +39,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         # serving: compile the live path's kernels beside the first requests (health says when)
         threading.Thread(target=warm_up, name="handbench-warm-up", daemon=True).start()
+        stop = threading.Event()
+        threading.Thread(target=sweep_staged, args=(stop,), name="handbench-staged-imports", daemon=True).start()
         yield
+        stop.set()
         app.state.viewers.close_all()  # stop every viser server with the service
 
     app = FastAPI(title="handbench", version=__version__, lifespan=lifespan,
@@ -80,6 +83,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             warm.set()
 
     app.state.warm = warm
+
+    def sweep_staged(stop: threading.Event) -> None:
+        """Uploads waiting for their import bounded when the service starts and every 10 minutes
+        (:func:`handbench.api.routes.imports.drop_staged`)."""
+        from handbench.api.routes.imports import drop_staged
+
+        while True:
+            try:
+                drop_staged(app.state.store, settings, busy=set(app.state.import_progress))
+            except Exception:  # a sweep that fails is tried again at the next
+                log.exception("removing old staged imports failed")
+            if stop.wait(600.0):
+                return
 
     @app.get("/api/health", tags=["meta"])
     def health() -> dict:

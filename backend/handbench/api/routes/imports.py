@@ -43,7 +43,8 @@ _USED = (".csv", ".tsv", ".txt", ".c3d")
 def _staged(store, import_id: str) -> Path:
     folder = store.root / "tmp" / f"import-{import_id}" if _ID.match(import_id or "") else None
     if folder is None or not (folder / "src").is_dir():
-        raise ApiError(404, "not_found", f"no import {import_id[:40]!r} (uploads are kept for 6 hours)", "import_id")
+        raise ApiError(404, "not_found", f"no import {import_id[:40]!r} (an upload waits for its import 6 hours "
+                                         f"at most, and only the newest ones are kept: upload it again)", "import_id")
     return folder
 
 
@@ -124,14 +125,50 @@ def _mapping(doc: ImportMapping):
         raise _issues(e) from None
 
 
-def _drop_old(store) -> None:
-    now = time.time()
-    for d in (store.root / "tmp").glob("import-*"):
+def _folder_bytes(d: Path) -> int:
+    total = 0
+    for p in d.rglob("*"):
         try:
-            if now - d.stat().st_mtime > _KEEP_S:
-                shutil.rmtree(d, ignore_errors=True)
+            total += p.stat().st_size if p.is_file() else 0
         except OSError:
             pass
+    return total
+
+
+def drop_staged(store, settings, *, keep: str | None = None, busy=()) -> list[str]:
+    """Remove uploads waiting for their import: those older than 6 hours, then the oldest beyond
+    ``settings.max_staged_imports`` in number or ``max_staged_import_mb`` in bytes — never ``keep``
+    (the one being made) nor one whose import is being written (``busy``).  Called on every upload,
+    when the service starts and on a timer; the ids removed."""
+    now = time.time()
+    staged = []
+    for d in (store.root / "tmp").glob("import-*"):
+        try:
+            staged.append((d.stat().st_mtime, d))
+        except OSError:
+            pass
+    staged.sort()
+    gone = []
+    with _LIFECYCLE:
+        alive = []
+        for mtime, d in staged:
+            iid = d.name[len("import-"):]
+            if iid == keep or iid in busy:
+                continue
+            if now - mtime > _KEEP_S:
+                shutil.rmtree(d, ignore_errors=True)
+                gone.append(iid)
+            else:
+                alive.append((d, iid, _folder_bytes(d)))
+        room = settings.max_staged_imports - (1 if keep else 0)
+        budget = settings.max_staged_import_mb * 1024 * 1024
+        total = sum(b for *_, b in alive)
+        while alive and (len(alive) > room or total > budget):  # the oldest first
+            d, iid, b = alive.pop(0)
+            shutil.rmtree(d, ignore_errors=True)
+            total -= b
+            gone.append(iid)
+    return gone
 
 
 @router.post("", response_model=ImportProposal, status_code=201, responses=error_responses(400, 404, 413, 422, 507))
@@ -143,11 +180,11 @@ async def upload_import(request: Request, files: list[UploadFile], mapping: Uplo
     from handbench.io.importer import ImporterError, Mapping
 
     store, settings = request.app.state.store, request.app.state.settings
-    _drop_old(store)
     folder_name, names = _names(files)
     import uuid
 
     import_id = uuid.uuid4().hex[:12]
+    drop_staged(store, settings, keep=import_id, busy=set(request.app.state.import_progress))  # room for this one
     folder = store.root / "tmp" / f"import-{import_id}"
     budget = [settings.max_upload_mb * 1024 * 1024]
     ok = False
