@@ -12,18 +12,53 @@ BROAD_DIR = ROOT / "sample_data" / "broad"
 BROAD_FILES = sorted(BROAD_DIR.glob("*.hdf5"))
 
 
-# The test files that take longest (measured: `pytest --durations`, a parallel run at load 5-7),
-# run first.  scripts/test gives each worker whole files (pytest-xdist --dist loadfile) in the
-# order collected: long files first keeps one of them from starting last while the other worker
-# idles (largest-first scheduling).
-LONGEST_FIRST = ["test_api_studies.py", "test_dashboard_e2e.py", "test_optimise.py", "test_faults.py",
-                 "test_filters_closed_form.py", "test_filter_lanes.py", "test_wheel.py", "test_opensense.py",
-                 "test_report.py", "test_import.py"]
+# Longest test files first.  scripts/test gives each worker whole files (pytest-xdist --dist
+# loadfile) in the order collected: long files first keeps one of them from starting last while
+# the other worker idles (largest-first scheduling).  The order comes from the durations the last
+# complete, passing run recorded (tests/durations.json: seconds per file, setup and teardown of its
+# fixtures included), not from a list kept by hand; a file not recorded yet counts as the median.
+DURATIONS = Path(__file__).with_name("durations.json")
+_SPENT: dict[str, float] = {}
+
+
+def _recorded() -> dict[str, float]:
+    import json
+
+    try:
+        doc = json.loads(DURATIONS.read_text(encoding="utf-8"))
+        return {str(k): float(v) for k, v in doc.get("seconds", {}).items()}
+    except (OSError, ValueError, AttributeError):
+        return {}
 
 
 def pytest_collection_modifyitems(config, items):
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda it: rank.get(it.path.name, len(rank)))  # stable: the rest as collected
+    known = _recorded()
+    guess = float(np.median(list(known.values()))) if known else 0.0
+    items.sort(key=lambda it: -known.get(it.path.name, guess))  # stable: ties as collected
+
+
+def pytest_runtest_logreport(report):
+    name = report.nodeid.split("::", 1)[0].rsplit("/", 1)[-1]
+    _SPENT[name] = _SPENT.get(name, 0.0) + float(getattr(report, "duration", 0.0) or 0.0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """After a complete run that passed (every test file, no selection), the files' durations are
+    written for the next run's order (in the controller only, under pytest-xdist)."""
+    import json
+
+    config = session.config
+    if hasattr(config, "workerinput") or exitstatus != 0 or config.option.keyword or config.option.markexpr:
+        return
+    if config.option.maxfail or len(config.args) != 1 or Path(config.args[0]).resolve() != DURATIONS.parent:
+        return  # a selection of files, or a run stopped at its first failure: not the whole suite
+    doc = {"about": "seconds per test file in the last complete passing run (tests/conftest.py orders the "
+                    "files longest first from it; written by that run)",
+           "seconds": {k: round(v, 1) for k, v in sorted(_SPENT.items(), key=lambda kv: -kv[1])}}
+    try:
+        DURATIONS.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    except OSError:
+        pass
 
 
 @pytest.fixture(scope="session")

@@ -193,3 +193,21 @@ def test_at_most_two_sessions_are_read_at_once(store, monkeypatch):
     release.set()
     [t.join(120) for t in threads]
     assert sum(inside) == 0 and len(inside) == 6 and len(store.sessions()) == 3
+
+
+def test_the_service_keeps_the_most_recently_used_evaluators_only(tmp_path):
+    """#33.2: an evaluator (a session's cached intermediate results) was made per session and
+    method and dropped only on delete, so the memory grew with every session opened.  At most
+    ``max_evaluators`` are kept, the least recently used dropped first; one dropped while in use
+    keeps working, and asking again makes a fresh one."""
+    store = Store(tmp_path / "data")
+    sids = [import_session(store, SAMPLE_SESSION) for _ in range(3)]
+    jobs = Jobs(store, max_evaluators=2)
+    a = jobs.evaluator(sids[0])
+    b = jobs.evaluator(sids[1])
+    assert jobs.evaluator(sids[0]) is a  # used again: now the most recent
+    c = jobs.evaluator(sids[2])
+    assert list(jobs._evaluators) == [f"{sids[0]}:anatomical", f"{sids[2]}:anatomical"]
+    assert jobs.evaluator(sids[1]) is not b  # dropped (least recently used), made afresh
+    assert list(jobs._evaluators) == [f"{sids[2]}:anatomical", f"{sids[1]}:anatomical"]
+    assert a.session.subject_id == "S01" and c.glove("static_grasps") is not None  # still usable

@@ -50,7 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "3D viewer.")
     app.state.settings = settings
     app.state.store = Store(settings.data_dir)
-    app.state.jobs = Jobs(app.state.store, settings.scheduler)
+    app.state.jobs = Jobs(app.state.store, settings.scheduler, settings.max_evaluators)
     app.state.viewers = Viewers(app.state.jobs)
     app.state.import_progress = {}  # import id → {step, progress} while its session is written (routes/imports.py)
     install_error_handlers(app)

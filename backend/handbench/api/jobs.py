@@ -37,11 +37,18 @@ def _failed(update, e: Exception, root=None, **extra) -> None:
 
 
 class Jobs:
-    def __init__(self, store, scheduler: str | None = None):
+    def __init__(self, store, scheduler: str | None = None, max_evaluators: int = 6):
+        from collections import OrderedDict
+
         self.store = store
         self.scheduler = scheduler  # a Dask scheduler for batch work (studies, gain sweeps), or local processes
         self._cancel: dict[str, threading.Event] = {}
-        self._evaluators: dict[str, Evaluator] = {}
+        # the sessions' evaluators (their caches: a session's calibrated recordings, orientations and
+        # angles, tens to hundreds of MB each), the most recently used last: at most ``max_evaluators``
+        # are kept, so a long-running service's memory does not grow with every session opened; one
+        # dropped while a run or a tune still uses it lives until that call ends
+        self._evaluators: OrderedDict[str, Evaluator] = OrderedDict()
+        self.max_evaluators = max(1, int(max_evaluators))
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
         self._gone: set[str] = set()  # sessions deleted (ids are never reused): no evaluator for them again
@@ -59,9 +66,17 @@ class Jobs:
         with self._lock_for(sid):
             if self.gone(sid):
                 raise FileNotFoundError(errno.ENOENT, f"session {sid} was deleted")
-            if key not in self._evaluators:
-                self._evaluators[key] = Evaluator(self.store.session_dir(sid), method=method)
-            return self._evaluators[key]
+            with self._guard:
+                found = self._evaluators.get(key)
+                if found is not None:
+                    self._evaluators.move_to_end(key)
+                    return found
+            made = Evaluator(self.store.session_dir(sid), method=method)  # outside the guard: it reads the session
+            with self._guard:
+                self._evaluators[key] = made
+                while len(self._evaluators) > self.max_evaluators:
+                    self._evaluators.popitem(last=False)  # the least recently used
+            return made
 
     def gone(self, sid: str) -> bool:
         """The session was deleted or is being deleted (:meth:`forget` has begun)."""

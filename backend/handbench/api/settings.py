@@ -22,7 +22,9 @@ class Settings(BaseSettings):
     ``HANDBENCH_MAX_BODY_KB`` (any request body but an upload), ``HANDBENCH_MAX_HEADER_KB`` (the
     request line and headers together; more is answered 431), ``HANDBENCH_MAX_STAGED_IMPORTS`` and
     ``HANDBENCH_MAX_STAGED_IMPORT_MB`` (uploads waiting for their import to be confirmed, in number and
-    bytes: beyond either the oldest go first; each is kept 6 hours at most).
+    bytes: beyond either the oldest go first; each is kept 6 hours at most), ``HANDBENCH_MAX_EVALUATORS``
+    (the sessions whose intermediate results are kept in memory for live tuning, the most recently
+    used; default 6).
 
     An empty access token is no token.  Bound beyond loopback (``0.0.0.0``, a LAN address) the
     service refuses to start without a token of at least 16 characters: it would serve
@@ -44,6 +46,7 @@ class Settings(BaseSettings):
     max_body_kb: int = 1024
     max_header_kb: int = 32
     max_staged_imports: int = 20
+    max_evaluators: int = 6
     max_staged_import_mb: int = 4000
 
 
@@ -57,7 +60,8 @@ def check_exposure(settings: Settings) -> None:
 
     for name, value in (("max_upload_mb", settings.max_upload_mb), ("max_body_kb", settings.max_body_kb),
                         ("max_header_kb", settings.max_header_kb), ("max_staged_imports", settings.max_staged_imports),
-                        ("max_staged_import_mb", settings.max_staged_import_mb)):
+                        ("max_staged_import_mb", settings.max_staged_import_mb),
+                        ("max_evaluators", settings.max_evaluators)):
         if value <= 0:
             raise ValueError(f"HANDBENCH_{name.upper()} must be positive, not {value}")
     if is_loopback(settings.host):
