@@ -11,7 +11,7 @@ from handbench.filters.registry import FilterSpec, colors, gain, labels, registe
 
 def test_the_built_ins_in_the_papers_order():
     assert list(registry()) == ["ekf", "gncf", "madgwick", "vqf", "chain"]
-    assert PAPER_FILTERS == ("ekf", "gncf", "madgwick") and BEYOND_PAPER == ("vqf",)
+    assert PAPER_FILTERS == ("ekf", "gncf", "madgwick") and BEYOND_PAPER == ("vqf", "chain")
     assert {n: v[0] for n, v in FILTERS.items()} == {n: s.params for n, s in registry().items()}
     assert labels()["gncf"] == "GN+CF" and labels()["optical"] == "optical (VICON)"
     assert colors()["madgwick"] == "#1f77b4" and "optical" not in labels(optical=False)
@@ -26,6 +26,7 @@ def test_gains_carry_their_ranges_and_the_optimiser_grids():
         "gncf": {"alpha": [0.5, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99]},
         "ekf": {"gyr_noise": [1e-5, 3e-5, 8.7266e-5, 3e-4, 1e-3], "acc_noise": [1e-3, 3.9227e-3, 1e-2, 3e-2, 1e-1]},
         "vqf": {"tau_acc": [0.5, 1.0, 2.0, 3.0, 5.0, 10.0], "tau_mag": [3.0, 9.0, 20.0, 60.0]},
+        "chain": {"tau_mag": [3.0, 9.0, 30.0], "tau_joint": [0.3, 1.0, 3.0]},
     }
     assert log_gains("madgwick") == {"beta"} and log_gains("gncf") == set()
     assert log_gains("ekf") == {"gyr_noise", "acc_noise", "mag_noise", "bias_rw"}

@@ -88,8 +88,9 @@ class ChainParams:
         The field's dip may differ from the sensor's undisturbed one by this much, °.  5.
     """
 
+    # the optimiser's grid: the heading's two time constants (9 points); τ_acc stays VQF's
     tau_acc: float = gain(3.0, label="τ_acc (tilt correction time constant)", unit="s", lo=0.1, hi=30.0, scale="log",
-                          grid=(1.0, 3.0, 10.0), accepts=(0.0, 1e4), open_low=True)
+                          accepts=(0.0, 1e4), open_low=True)
     tau_mag: float = gain(9.0, label="τ_mag (magnetometer heading time constant)", unit="s", lo=0.3, hi=100.0,
                           scale="log", grid=(3.0, 9.0, 30.0), accepts=(0.0, 1e4), open_low=True)
     tau_joint: float = gain(1.0, label="τ_joint (joint-constraint heading time constant)", unit="s", lo=0.05,
