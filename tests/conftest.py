@@ -32,6 +32,12 @@ def _recorded() -> dict[str, float]:
 
 
 def pytest_collection_modifyitems(config, items):
+    # schemathesis names each operation's item "test_no_server_errors[GET /api/…]" but gives all of
+    # them the function's node id: pytest-xdist, which keys reports by node id, then counted 36 of
+    # them as one (#35: "507 collected, 472 in the summary").  Each gets the id its name says.
+    for it in items:
+        if type(it).__name__ == "SchemathesisFunction" and "[" in it.name and not it.nodeid.endswith("]"):
+            it._id = it.parent.id.child(it.name)  # as pytest makes a node's id from its name
     known = _recorded()
     guess = float(np.median(list(known.values()))) if known else 0.0
     items.sort(key=lambda it: -known.get(it.path.name, guess))  # stable: ties as collected

@@ -194,6 +194,9 @@ def test_upload_tune_view_export(service, browser, tmp_path):
                   "e => window.__plots[e.dataset.testid] = v(e)); }")
     slider = page.get_by_test_id("slider-madgwick-beta")
     slider.focus()
+    where = ("() => { const r = document.querySelector('[data-testid=slider-madgwick-beta]').getBoundingClientRect();"
+             " return [r.left + window.scrollX, r.top + window.scrollY]; }")  # in the page, not the viewport
+    at_rest = page.evaluate(where)
     for _ in range(60):  # 60 steps of 0.0005 rad/s: β 0.041 → 0.071
         page.keyboard.press("ArrowRight")
     assert page.get_by_test_id("value-madgwick-beta").input_value() == "0.071"
@@ -235,16 +238,25 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     for got, want, shown in at:
         assert shown == "block" and abs(got - want) <= 1.0, at
 
+    # the slider did not move under the pointer while the tunes marked the panels (#35: 39 px once)
+    moved = page.evaluate(where)
+    assert moved == at_rest, (at_rest, moved)
+    # the gains on screen are in the address: a shared link shows the same tune
+    assert "g.madgwick.beta=0.071" in page.url
+
     # export the session's HTML report: at the gains on screen (β 0.071, not the run's), said beside
     # the button; the session is re-run at them first, with its progress shown
     assert "Madgwick: β 0.071 rad/s" in page.get_by_test_id("report-gains").inner_text()
     n_runs = len(httpx.get(f"{service}/api/sessions/{sid}/runs").json())
+    asked = []  # the re-run replaces the run the session opens with: asked first (#35)
+    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
     with page.expect_download(timeout=180000) as dl:
         page.evaluate("() => { const b = document.querySelector('[data-testid=export-report]'); b.click(); b.click(); }")
         page.get_by_test_id("report-progress").wait_for(timeout=30000)
     report = Path(dl.value.path()).read_text(encoding="utf-8")
     runs = httpx.get(f"{service}/api/sessions/{sid}/runs").json()
     assert len(runs) == n_runs + 1  # one re-run: the second click did not start another
+    assert len(asked) == 1 and "re-runs the session at them first" in asked[0] and "β 0.071" in asked[0]
     assert runs[-1]["params"]["overrides"]["madgwick"] == {"beta": 0.071}
     res = httpx.get(f"{service}/api/runs/{runs[-1]['id']}/result").json()
     assert res["algorithms"]["madgwick"]["params"]["beta"] == 0.071

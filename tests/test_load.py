@@ -53,13 +53,17 @@ def test_ten_tuners_with_uploads_deletes_and_a_study(tmp_path, subjects):
         def tuner(k: int):
             rng = np.random.default_rng(k)
             with httpx.Client(base_url=srv.url(""), timeout=120) as c:
-                while not stop.is_set():
+                done = 0
+                while not stop.is_set() or done < 1:  # each tuner tunes at least once, however slow the machine
+                    done += 1
                     f, gain = ("madgwick", "beta") if rng.random() < 0.7 else ("gncf", "alpha")
                     v = round(float(rng.uniform(0.01, 0.3) if f == "madgwick" else rng.uniform(0.5, 0.99)), 6)
                     rec = "circular_pointing" if rng.random() < 0.5 else "static_grasps"
                     r = c.post(f"/api/sessions/{sample}/retune", json={"filter": f, "params": {gain: v}, "recording": rec})
                     if r.status_code != 200:
                         errors.append(f"tune {r.status_code}: {r.text[:200]}")
+                        if stop.is_set():
+                            break
                     elif r.json()["params"][gain] != v:
                         errors.append(f"stale: asked {gain}={v}, answered {r.json()['params'][gain]}")
                     else:
@@ -67,10 +71,13 @@ def test_ten_tuners_with_uploads_deletes_and_a_study(tmp_path, subjects):
 
         def churn():
             with httpx.Client(base_url=srv.url(""), timeout=120) as c:
-                while not stop.is_set():
+                # two cycles at least, however slow the machine (the test checks what happens, not how often)
+                while not stop.is_set() or counts["churn"] < 2:
                     r = c.post("/api/sessions?allow_duplicate=true", files={"file": ("churn.zip", churn_zip, "application/zip")})
                     if r.status_code != 201:
                         errors.append(f"upload {r.status_code}: {r.text[:200]}")
+                        if stop.is_set():
+                            break  # failing: the test fails on the error, it does not wait for two cycles
                         continue
                     sid = r.json()["id"]
                     run = c.post(f"/api/sessions/{sid}/runs", json={"filters": ["madgwick", "ekf"]})
@@ -101,7 +108,9 @@ def test_ten_tuners_with_uploads_deletes_and_a_study(tmp_path, subjects):
         for t in threads:
             t.join(timeout=SECONDS + 360)
         assert errors == [], errors[:10]
-        assert counts["tune"] > 10 * SECONDS / 10 and counts["churn"] >= 2, counts
+        # what ran is the workload's minimum, not a throughput (#35: a throughput asserted here failed
+        # on a loaded machine; bench/api.py measures it)
+        assert counts["tune"] >= 10 and counts["churn"] >= 2, counts
         assert study_state.get("status") == "done"
         n = len(memory)
         early, late = max(memory[: 2 * n // 3]), max(memory[2 * n // 3:])

@@ -17,7 +17,7 @@ import { choiceLabel, chosenDofs, dofGroups } from "../lib/dofs";
 import { gainsSummary, overrides, sameGains } from "../lib/gains";
 import { extent, niceRange, traceFigure, type Segment, type Series } from "../lib/tracefig";
 import { opticalNote, rows, timeAxis } from "../lib/traces";
-import { readViewState, viewHash } from "../lib/urlstate";
+import { gainsDiff, readViewState, viewHash } from "../lib/urlstate";
 
 type RunResult = Schemas["RunResult"];
 type JointMethod = Schemas["RunRequest"]["method"] & string;
@@ -120,10 +120,23 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     })();
   }, [sessionId, loadRun, initial]);
 
-  // the view lives in the address (a reload or a shared link shows the same recording and DoF)
+  // the run's gains, per filter: what the address's gains are told apart from
+  const runGains = useMemo(() => {
+    const g: Record<string, Record<string, number>> = {};
+    if (result) for (const f of filters) {
+      const p = result.algorithms[f.name]?.params ?? {};
+      g[f.name] = Object.fromEntries(f.gains.map((s) => [s.name, typeof p[s.name] === "number" ? (p[s.name] as number) : s.default]));
+    }
+    return g;
+  }, [result, filters]);
+
+  // the view lives in the address (a reload or a shared link shows the same recording, DoF and gains)
   useEffect(() => {
-    if (recording) window.history.replaceState(null, "", viewHash(sessionId, { recording, dof }));
-  }, [sessionId, recording, dof]);
+    if (recording) {
+      const tunedGains = gains && result ? gainsDiff(gains, runGains) : undefined;
+      window.history.replaceState(null, "", viewHash(sessionId, { recording, dof, gains: tunedGains }));
+    }
+  }, [sessionId, recording, dof, gains, result, runGains]);
 
   // the gains start at the run's
   useEffect(() => {
@@ -214,6 +227,21 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     tuners.current[name]?.push(values);
   }, []);
 
+  // gains named in the address (a shared link): tuned once, when the run's gains are on screen
+  const pendingGains = useRef(initial.gains);
+  useEffect(() => {
+    const asked = pendingGains.current;
+    if (!asked || !gains || !result || !Object.keys(tuners.current).length) return;
+    pendingGains.current = undefined;
+    for (const f of filters) {
+      const want = asked[f.name];
+      if (!want || !gains[f.name]) continue;
+      const values = { ...gains[f.name] };
+      for (const g of f.gains) if (typeof want[g.name] === "number") values[g.name] = want[g.name];
+      if (gainsDiff({ x: values }, { x: gains[f.name] })) changeGains(f.name, values);
+    }
+  }, [gains, result, filters, changeGains]);
+
   // ---- the shared clock --------------------------------------------------------------------
   const seeker = useMemo(
     () => coalesce<number, unknown>((ts, signal) =>
@@ -281,7 +309,11 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     try {
       let target = run;
       if (!sameGains(filters, gains, run.params.overrides as Record<string, Record<string, unknown>>)) {
-        // the report is of a finished run: run the session at the gains on screen first
+        // the report is of a finished run: run the session at the gains on screen first — which
+        // makes that run the one this session opens with, so the user is asked (#35: no change behind their back)
+        if (!window.confirm(`The report is made of a finished run. Export at the gains on screen (${gainsOnScreen}) `
+          + "re-runs the session at them first, and that run becomes the one this session opens with (the "
+          + "current run stays in its history). Re-run and export?")) return;
         setReporting({ step: "re-running at the gains on screen", fraction: 0 });
         const ov = Object.fromEntries(filters.map((f) => [f.name, overrides(f.gains, gains[f.name])]));
         const { data, error } = await api.POST("/api/sessions/{session_id}/runs", {
@@ -344,7 +376,7 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
           <span className="export-report" title={`The session's report (Table II, figures, CPU time) at ${gainsOnScreen}`}>
             <button type="button" data-testid="export-report" disabled={!!reporting || !!working} aria-busy={!!reporting}
                     onClick={() => void exportReport()}>{reporting ? "Exporting report…" : "Export report (HTML)"}</button>
-            <small data-testid="report-gains"> at {gainsOnScreen}</small>
+            <small className="report-gains" data-testid="report-gains" title={gainsOnScreen}> at {gainsOnScreen}</small>
           </span>
         )}
         {run && (
