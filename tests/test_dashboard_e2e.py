@@ -114,7 +114,11 @@ def test_upload_tune_view_export(service, browser, tmp_path):
     page.wait_for_function("() => { const e = document.querySelector('[data-testid=trace-madgwick]');"
                            " return e && e.data && e.data.length >= 2; }", timeout=600000)
     assert page.get_by_test_id("trace-vqf").count() == 1  # VQF, beyond the paper, beside the three
+    assert page.get_by_test_id("trace-chain").count() == 1  # and the hand-chain fusion
     assert page.evaluate("window.__noRunSeen || 0") == 0
+    # the recording's synchronisation, in words, on the dashboard (it was only in the HTML report)
+    assert re.match(r"VICON synchronisation: (high|medium|low) confidence \(correlation \d\.\d\d",
+                    page.get_by_test_id("sync-quality").inner_text())
     page.get_by_role("link", name="Sessions").click()
     page.get_by_role("heading", name="Sessions").wait_for()
 

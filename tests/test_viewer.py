@@ -329,3 +329,23 @@ def test_replay_is_self_contained():
     assert "window.__VISER_EMBED_DATA__=" in html and "<script src=\"http" not in html
     with pytest.raises(ValueError, match="t_end"):
         replay_html(m, {"ekf": (t, a)}, t_start=1.0, t_end=1.0)
+
+
+def test_hands_stand_in_the_plots_order_left_to_right():
+    """#35: the 3D hands ran in the reverse order of the plots (VICON, VQF, Madgwick, GN+CF, EKF).
+    The camera looks along +x with z up, so the screen's left is +y: the first filter stands at the
+    largest y, the optical reference last, one hand's spacing apart."""
+    m = load_hand_model(0.19)
+    scene = HandScene(m)
+    try:
+        t = np.linspace(0.0, 1.0, 11)
+        a = np.zeros((11, 20))
+        scene.set_recording("r", {name: (t, a) for name in ("optical", "vqf", "madgwick", "ekf")})
+        ys = [float(scene._handles[n][0].position[1]) for n in ("ekf", "madgwick", "vqf", "optical")]
+        assert ys == sorted(ys, reverse=True)
+        np.testing.assert_allclose(np.diff(ys), -1.1 * m.hand_length_m, atol=1e-12)
+        cam = np.asarray(scene.server.initial_camera.position) - np.asarray(scene.server.initial_camera.look_at)
+        left = np.cross([0.0, 0.0, 1.0], -cam)  # up × forward: the screen's left
+        assert left[1] / np.linalg.norm(left) > 0.99
+    finally:
+        scene.stop()

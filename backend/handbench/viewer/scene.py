@@ -75,7 +75,9 @@ class HandScene:
             return np.zeros(3)
         spacing = 1.1 * self.model.hand_length_m  # across the palm, with room for spread fingers
         n = max(1, len(self._tracks))
-        return np.array([0.0, (i - (n - 1) / 2) * spacing, 0.0])
+        # the camera looks along +x with z up, so +y is the screen's left: the first hand (the first
+        # filter, as the plots run) leftmost, the optical reference last (#35: they ran reversed)
+        return np.array([0.0, ((n - 1) / 2 - i) * spacing, 0.0])
 
     def set_recording(self, recording: str, tracks: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         """The hands to show: ``{name: (t_s (T,), joint angles (T, 20) rad)}`` on the glove's clock;

@@ -17,6 +17,7 @@ import { choiceLabel, chosenDofs, dofGroups } from "../lib/dofs";
 import { gainsSummary, overrides, sameGains } from "../lib/gains";
 import { extent, niceRange, traceFigure, type Segment, type Series } from "../lib/tracefig";
 import { opticalNote, rows, timeAxis } from "../lib/traces";
+import { syncText } from "../lib/sync";
 import { gainsDiff, readViewState, viewHash } from "../lib/urlstate";
 
 type RunResult = Schemas["RunResult"];
@@ -149,6 +150,10 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
     setGains(g);
   }, [result, filters, recording]);
 
+  const syncShown = useMemo(() => {
+    const s = result?.sync?.[recording];
+    return s ? syncText(s) : null;
+  }, [result, recording]);
   const kind = session?.recordings.find((r) => r.id === recording)?.kind ?? "";
   const duration = session?.recordings.find((r) => r.id === recording)?.duration_s ?? 0;
 
@@ -402,6 +407,11 @@ export function Dashboard({ sessionId }: { sessionId: string }) {
       {reporting && <Progress label={reporting.step} fraction={reporting.fraction} testId="report-progress" />}
       {error && <p className="error" role="alert">{error}</p>}
       {rec?.imperfect && <p className="warning" data-testid="stream-warning">Glove stream: {rec.imperfect} (gaps shaded in the plots)</p>}
+      {syncShown && (
+        <p className={syncShown.hint ? "warning" : "muted"} data-testid="sync-quality">
+          {syncShown.text}{syncShown.hint && <><br />{syncShown.hint}</>}
+        </p>
+      )}
       {!run && !working && runsKnown && (
         <p data-testid="no-run">This session has no finished run yet. <button type="button" onClick={() => void rerun()}>Process it</button></p>
       )}
