@@ -146,16 +146,22 @@ def recording_metrics(kind: str, joint_names, t_glove: np.ndarray, imu: np.ndarr
         per = per[:, [names.index(j) for j in flex_all]]
         r, s, r_dof, s_dof = repeatability(np.degrees(per))
         out[f"{key}_range_deg"], out[f"{key}_sd_deg"] = r, s
-        out[f"{key}_per_dof"] = {"dofs": flex_all, "range_deg": r_dof.tolist(), "sd_deg": s_dof.tolist()}
+        out[f"{key}_per_dof"] = {"dofs": flex_all, "range_deg": r_dof.tolist(), "sd_deg": s_dof.tolist(),
+                                 # each trial's mean, per DoF (P, D): the internal consistency's tables (ICC)
+                                 "phase_means_deg": np.degrees(per).tolist()}
     elif kind == "static_grasps":
         t_o, opt, opt_dofs = optical
         # the fingers' flexion DoFs (the thumb was not analysed optically, as in the paper)
         dofs = [j for j in opt_dofs if j[0] in "IMRL" and not j.endswith("_abd")]
         trials = [e for e in events if e.name == "grasp" and e.label not in PAPER_EXCLUDED_GRASPS]
         phases = [(e.start_s, e.end_s) for e in trials]
-        err, pose = static_errors(phase_means(t_o, opt[:, [opt_dofs.index(d) for d in dofs]], phases),
-                                  phase_means(t_glove, imu, phases)[:, [names.index(d) for d in dofs]])
+        opt_means = phase_means(t_o, opt[:, [opt_dofs.index(d) for d in dofs]], phases)
+        imu_means = phase_means(t_glove, imu, phases)[:, [names.index(d) for d in dofs]]
+        err, pose = static_errors(opt_means, imu_means)
         err, pose = np.degrees(err), np.degrees(pose)
+        # each grasp's values (T, D), filter and optical: the agreement between the two (ICC)
+        out["static_trials"] = {"dofs": dofs, "imu_deg": np.degrees(imu_means).tolist(),
+                                "optical_deg": np.degrees(opt_means).tolist()}
         out["static_dof_error_deg"] = float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
         out["static_pose_error_deg"] = float(np.nanmean(pose)) if np.isfinite(pose).any() else float("nan")
         n = np.isfinite(err).sum(axis=0)

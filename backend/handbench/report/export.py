@@ -6,11 +6,13 @@ import csv
 import os
 from pathlib import Path
 
+import numpy as np
+
 from handbench.filters.registry import labels
 from handbench.jsonio import dumps
 from handbench.metrics.table_ii import TABLE_II
 
-__all__ = ["LABELS", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
+__all__ = ["LABELS", "icc_summary_rows", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
 
 LABELS = {m.field: m.title for m in TABLE_II}  # the metric table's
 ALGO_LABELS = labels(optical=False)  # the filter registry's
@@ -117,8 +119,9 @@ def write_json(study: dict, path: str | Path) -> Path:
 
 
 def write_csv(study: dict, folder: str | Path) -> list[Path]:
-    """``table_ii_per_subject.csv`` (subject, algorithm, metric, value), ``table_ii.csv`` (mean, sd)
-    and ``statistics.csv`` (every test, every post-hoc comparison)."""
+    """``table_ii_per_subject.csv`` (subject, algorithm, metric, value), ``table_ii.csv`` (mean, sd),
+    ``statistics.csv`` (every test, every post-hoc comparison) and ``icc.csv`` (the internal
+    consistency, beyond the paper: analysis, algorithm, DoF, ICC(2,1) and ICC(3,1) with their 95 % CIs)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     algos = study["algorithms"]
@@ -166,4 +169,30 @@ def write_csv(study: dict, folder: str | Path) -> list[Path]:
             rows.append((key, f"two-way Bayesian RM-ANOVA: {name}", "BF10", "" if e["bf"] is None else e["bf"],
                          "", "", "", "", ""))
     write("statistics.csv", ["metric", "test", "statistic", "value", "df1", "df2", "p", "eps_gg", "p_corrected"], rows)
+    if study.get("icc") is not None:
+        write("icc.csv", ["analysis", "algorithm", "dof", "icc2_1", "icc2_1_ci_low", "icc2_1_ci_high", "icc3_1",
+                          "icc3_1_ci_low", "icc3_1_ci_high", "targets", "raters", "F", "p"],
+              [(r["analysis"], r["algorithm"], r["dof"], repr(r["icc2"]), repr(r["icc2_ci"][0]), repr(r["icc2_ci"][1]),
+                repr(r["icc3"]), repr(r["icc3_ci"][0]), repr(r["icc3_ci"][1]), r["n"], r["k"], repr(r["F"]), repr(r["p"]))
+               for r in study["icc"]])
     return paths
+
+
+def icc_summary_rows(study: dict) -> list[dict]:
+    """Per analysis and algorithm: the median ICC(2,1) and ICC(3,1) over the DoFs and their range
+    (the report's table; every DoF's value with its CI is in ``icc.csv``)."""
+    from handbench.stats.study import ICC_ANALYSES
+
+    out = []
+    rows = study.get("icc") or []
+    for analysis, what in ICC_ANALYSES.items():
+        for a in study["algorithms"]:
+            mine = [r for r in rows if r["analysis"] == analysis and r["algorithm"] == a]
+            if not mine:
+                continue
+            i2, i3 = np.array([r["icc2"] for r in mine]), np.array([r["icc3"] for r in mine])
+            out.append({"analysis": analysis, "what": what, "algorithm": a, "dofs": len(mine),
+                        "icc2": f"{np.median(i2):.2f} [{i2.min():.2f}, {i2.max():.2f}]",
+                        "icc3": f"{np.median(i3):.2f} [{i3.min():.2f}, {i3.max():.2f}]",
+                        "n": mine[0]["n"], "k": mine[0]["k"]})
+    return out

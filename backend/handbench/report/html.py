@@ -9,7 +9,7 @@ import math
 import os
 from pathlib import Path
 
-from handbench.report.export import ALGO_LABELS, reference_note, table_ii_rows, two_way_rows
+from handbench.report.export import ALGO_LABELS, icc_summary_rows, reference_note, table_ii_rows, two_way_rows
 from handbench.viz.report import report_figures
 
 __all__ = ["write_html", "render_html"]
@@ -87,6 +87,7 @@ Cauchy width 0.707).</p>
 <h2>Table II</h2>
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
 {_two_way_section(study)}
+{_icc_section(study)}
 <h2>Figures</h2>{divs}
 {_replay_section(replay)}
 {_excluded_section(study)}
@@ -107,6 +108,23 @@ def _two_way_section(study: dict) -> str:
             "the effect's model against the same model without it; the interaction against both main effects).</p>"
             f"<table id=\"two-way\"><thead><tr><th>Analysis</th><th>Effect</th><th>Test</th></tr></thead>"
             f"<tbody>{body}</tbody></table>")
+
+
+def _icc_section(study: dict) -> str:
+    rows = icc_summary_rows(study)
+    if not rows:
+        return ""
+    body = "".join(f"<tr data-analysis=\"{html.escape(r['analysis'])}\" data-algorithm=\"{html.escape(r['algorithm'])}\">"
+                   f"<td>{html.escape(r['what'])}</td><td>{html.escape(ALGO_LABELS.get(r['algorithm'], r['algorithm']))}</td>"
+                   f"<td class=num>{r['dofs']}</td><td class=num>{r['n']} × {r['k']}</td>"
+                   f"<td class=num>{html.escape(r['icc2'])}</td><td class=num>{html.escape(r['icc3'])}</td></tr>"
+                   for r in rows)
+    return ("<h2>Internal consistency (beyond the paper)</h2><p>Intraclass correlations per DoF (Shrout &amp; Fleiss "
+            "1979; McGraw &amp; Wong 1996): ICC(2,1), two-way random effects, absolute agreement; ICC(3,1), two-way "
+            "mixed, consistency.  The median over the DoFs and [their range]; every DoF's value with its 95 % CI is in "
+            "the CSV export's <code>icc.csv</code>.</p>"
+            "<table id=\"icc\"><thead><tr><th>Analysis</th><th>Algorithm</th><th>DoFs</th><th>targets × raters</th>"
+            f"<th>ICC(2,1)</th><th>ICC(3,1)</th></tr></thead><tbody>{body}</tbody></table>")
 
 
 def _excluded_section(study: dict) -> str:

@@ -19,7 +19,7 @@ from handbench.stats.bayes import bf_anova_rm, bf_paired_t, bf_robustness
 from handbench.stats.frequentist import friedman, paired_posthoc, rm_anova, shapiro
 from handbench.stats.twoway import two_way
 
-__all__ = ["study_statistics", "two_way_statistics", "study_two_way", "NONPARAMETRIC_FIELDS"]
+__all__ = ["ICC_ANALYSES", "study_icc", "study_statistics", "two_way_statistics", "study_two_way", "NONPARAMETRIC_FIELDS"]
 
 
 
@@ -113,3 +113,54 @@ def study_two_way(per_subject: list[dict], filters: list[str]) -> dict:
     pose = np.array([[pose_means(r, a) for a in filters] for r in per_subject]).transpose(0, 2, 1)
     return {"static_dof": two_way_statistics(dof, dofs, filters, "DoF"),
             "static_pose": two_way_statistics(pose, labels, filters, "pose")}
+
+
+#: what each internal-consistency analysis compares (:func:`study_icc`)
+ICC_ANALYSES = {
+    "repeatability_flat": "the flat hand's repeated trials (raters: trials; targets: subjects)",
+    "repeatability_clenched": "the clenched hand's repeated trials (raters: trials; targets: subjects)",
+    "against_optical": "the filter against the optical reference in the static grasps (raters: the two; "
+                       "targets: each subject's grasps)",
+}
+
+
+def study_icc(per_subject: list[dict], filters: list[str]) -> list[dict]:
+    """Internal consistency (the paper's future work): ICC(2,1) and ICC(3,1) with 95 % CIs
+    (:func:`handbench.stats.icc.icc`) per analysis of :data:`ICC_ANALYSES`, filter and DoF.  For
+    the repeatability a DoF's table is subjects × the first ``k`` trials every subject has; against
+    the optical reference it is every (subject, grasp) with both values × (filter, optical).  A table
+    of fewer than 2 × 2 finite values gives no row."""
+    from handbench.stats.icc import icc
+
+    rows = []
+
+    def add(analysis, algo, dof, table):
+        table = np.asarray(table, dtype=np.float64)
+        table = table[np.all(np.isfinite(table), axis=1)] if table.ndim == 2 else table
+        if table.ndim != 2 or table.shape[0] < 2 or table.shape[1] < 2:
+            return
+        try:
+            r = icc(table)
+        except ValueError:
+            return
+        rows.append({"analysis": analysis, "algorithm": algo, "dof": dof, "icc2": r.icc2, "icc2_ci": list(r.icc2_ci),
+                     "icc3": r.icc3, "icc3_ci": list(r.icc3_ci), "n": r.n, "k": r.k, "F": r.F, "p": r.p})
+
+    for algo in filters:
+        for kind in ("flat", "clenched"):
+            per = [r["algorithms"][algo]["metrics"].get(f"repeat_{kind}_per_dof", {}) for r in per_subject]
+            if not per or not all("phase_means_deg" in p for p in per):
+                continue
+            k = min(len(p["phase_means_deg"]) for p in per)
+            dofs = per[0]["dofs"]
+            for j, dof in enumerate(dofs):
+                add(f"repeatability_{kind}", algo, dof,
+                    [[np.nan if p["phase_means_deg"][t][j] is None else p["phase_means_deg"][t][j] for t in range(k)]
+                     for p in per])
+        trials = [r["algorithms"][algo]["metrics"].get("static_trials") for r in per_subject]
+        if trials and all(trials):
+            for j, dof in enumerate(trials[0]["dofs"]):
+                add("against_optical", algo, dof,
+                    [[np.nan if a[j] is None else a[j], np.nan if o[j] is None else o[j]]
+                     for tr in trials for a, o in zip(tr["imu_deg"], tr["optical_deg"])])
+    return rows
