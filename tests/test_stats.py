@@ -119,3 +119,52 @@ def test_rm_anova_with_fewer_subjects_than_mauchly_needs():
     assert (round(r.F, 6), round(r.eps_gg, 6), round(r.p, 6), round(r.p_gg, 6)) == (24.792627, 0.443152, 0.000884,
                                                                                     0.019931)
     assert np.isnan(r.mauchly_w) and np.isnan(r.mauchly_p) and not r.sphericity
+
+
+def test_mauchly_p_to_second_order_as_r_prints_it():
+    """#31: Mauchly's p was first-order only (R's mauchly.test adds Anderson's ω₂ term: for 7
+    levels 0.0010 against R's 0.0031).  For three conditions ω₂ = 0 (the reference table's p is
+    unchanged); for more, under sphericity (normal data, 20,000 seeded simulated studies) the
+    second-order p rejects at close to the nominal rate where the first-order one rejects far too
+    often — measured 0.060 against 0.087 (6 subjects, 5 levels) and 0.085 against 0.133 (8, 7)."""
+    from scipy import stats as sps
+
+    from handbench.stats.frequentist import _contrasts, mauchly
+
+    r = rm_anova(TABLE)  # 3 conditions: the first-order p, as pingouin's
+    assert round(r.mauchly_p, 4) == 0.8451
+    rng = np.random.default_rng(0)
+    for n, a in ((6, 5), (8, 7)):
+        k, reps = a - 1, 20000
+        z = rng.normal(size=(reps, n, a)) @ _contrasts(a)
+        zc = z - z.mean(axis=1, keepdims=True)
+        s = np.einsum("rni,rnj->rij", zc, zc) / (n - 1)
+        log_w = np.linalg.slogdet(s)[1] - k * np.log(np.trace(s, axis1=1, axis2=2) / k)
+        second = np.array([mauchly(lw, k, n - 1)[1] for lw in log_w])
+        rho = 1 - (2 * k * k + k + 2) / (6 * k * (n - 1))
+        first = sps.chi2.sf(-(n - 1) * rho * log_w, k * (k + 1) / 2 - 1)
+        rate2, rate1 = (second < 0.05).mean(), (first < 0.05).mean()
+        assert abs(rate2 - 0.05) < 0.5 * abs(rate1 - 0.05) and abs(rate2 - 0.05) < 0.04, (n, a, rate1, rate2)
+
+
+def test_friedman_exact_p_for_small_studies():
+    """#31: Friedman's p was asymptotic even at n = 3 (0.0498 where the exact is 0.028).  Three
+    subjects ranking three filters alike: the largest statistic, reached by the 3! = 6 of the
+    6³ = 216 equally likely rank patterns that agree — p = 6 / 216.  Random tables: the dynamic
+    programme's p equals a brute-force enumeration of every rank pattern; ties give None."""
+    import itertools
+
+    from handbench.stats.frequentist import friedman, friedman_exact
+
+    alike = np.array([[1.0, 2.0, 3.0], [1.1, 2.5, 3.2], [0.9, 1.7, 2.1]])
+    assert friedman_exact(alike) == pytest.approx(6 / 216, abs=1e-15)
+    assert round(friedman(alike)[1], 4) == 0.0498  # what was reported before
+    rng = np.random.default_rng(5)
+    for n, k in ((4, 3), (3, 4), (5, 3)):
+        x = rng.normal(size=(n, k))
+        ranks = np.argsort(np.argsort(x, axis=1), axis=1) + 1
+        obs = np.sum(ranks.sum(axis=0) ** 2)
+        orders = list(itertools.permutations(range(1, k + 1)))
+        hits = sum(np.sum(np.sum(np.array(combo), axis=0) ** 2) >= obs for combo in itertools.product(orders, repeat=n))
+        assert friedman_exact(x) == pytest.approx(hits / len(orders) ** n, abs=1e-15)
+    assert friedman_exact(np.array([[1.0, 1.0, 2.0], [1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])) is None

@@ -41,7 +41,8 @@ def _p(p: float) -> str:
 def test_text(st: dict) -> str:
     t = st["test"]
     if t["name"] == "Friedman":
-        main = f"χ²({t['df']}) = {t['chi2']:.2f}, {_p(t['p'])}"
+        main = f"χ²({t['df']}) = {t['chi2']:.2f}, {_p(t['p'])}" + (
+            f" (exact; asymptotic {_p(t['p_asymptotic'])})" if t.get("exact") else "")
     elif t["name"] == "Wilcoxon":
         main = f"Wilcoxon W = {t['W']:.0f}, {_p(t['p'])}"
     else:
@@ -147,7 +148,8 @@ def write_csv(study: dict, folder: str | Path) -> list[Path]:
     for f, st in study["statistics"].items():
         t = st["test"]
         if t["name"] == "Friedman":
-            rows.append((f, "Friedman", "chi2", t["chi2"], t["df"], "", t["p"], "", ""))
+            rows.append((f, "Friedman" + (" (exact p)" if t.get("exact") else ""), "chi2", t["chi2"], t["df"], "",
+                         t["p"], "", ""))
         elif t["name"] == "Wilcoxon":
             rows.append((f, "Wilcoxon", "W", t["W"], "", "", t["p"], "", ""))
         else:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["RMAnova", "rm_anova", "friedman", "paired_posthoc", "shapiro"]
+__all__ = ["RMAnova", "rm_anova", "friedman", "friedman_exact", "mauchly", "paired_posthoc", "shapiro"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,21 @@ def _table(x) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise ValueError("the table has missing or non-finite values (the test needs every subject in every condition)")
     return x
+
+
+def mauchly(log_w: float, k: int, dof: int) -> tuple[float, float]:
+    """Mauchly's χ² and p from ``log W`` of ``k`` orthonormal contrasts' covariance with ``dof``
+    degrees of freedom (subjects − 1), to second order as R's ``mauchly.test`` gives it (Anderson
+    1958, §10.7; Muirhead 1982, Thm. 8.3.7): with ``ρ = 1 − (2k² + k + 2) / (6 k dof)`` and
+    ``ω₂ = (k + 2)(k − 1)(k − 2)(2k³ + 6k² + 3k + 2) / (288 (dof k ρ)²)``, ``z = −dof ρ log W`` and
+    ``f = k (k + 1) / 2 − 1``:  ``p = P(χ²_f > z) + ω₂ (P(χ²_{f+4} > z) − P(χ²_f > z))``.  For
+    three conditions (k = 2) ω₂ is 0: the first-order p."""
+    rho = 1.0 - (2 * k * k + k + 2) / (6.0 * k * dof)
+    w2 = (k + 2) * (k - 1) * (k - 2) * (2 * k**3 + 6 * k * k + 3 * k + 2) / (288.0 * (dof * k * rho) ** 2)
+    z = -dof * rho * log_w
+    f = k * (k + 1) / 2 - 1
+    p1, p2 = float(stats.chi2.sf(z, f)), float(stats.chi2.sf(z, f + 4))
+    return float(z), float(min(1.0, max(0.0, p1 + w2 * (p2 - p1))))
 
 
 def _contrasts(a: int) -> np.ndarray:
@@ -79,18 +94,53 @@ def rm_anova(x) -> RMAnova:
             w = chi2 = mp = math.nan
         else:
             log_w = logdet - k * math.log(float(np.trace(sig)) / k)
-            d = 1.0 - (2 * k * k + k + 2) / (6.0 * k * (n - 1))
-            w, chi2 = math.exp(log_w), float(-(n - 1) * d * log_w)
-            mp = float(stats.chi2.sf(chi2, k * (k + 1) / 2 - 1))
+            w = math.exp(log_w)
+            chi2, mp = mauchly(log_w, k, n - 1)
     return RMAnova(F=float(f), df1=df1, df2=df2, p=p, eps_gg=eps, p_gg=p_gg, mauchly_w=w,
                    mauchly_chi2=chi2, mauchly_p=mp, sphericity=bool(mp > 0.05))
 
 
 def friedman(x) -> tuple[float, float]:
-    """Friedman χ² and p (scipy), conditions in columns."""
+    """Friedman χ² and its asymptotic p (scipy), conditions in columns (:func:`friedman_exact` gives
+    the exact p where it can be computed)."""
     x = _table(x)
     r = stats.friedmanchisquare(*x.T)
     return float(r.statistic), float(r.pvalue)
+
+
+#: the exact null distribution is enumerated while a step costs at most this many updates (states × k!)
+_EXACT_WORK = 500_000
+
+
+def friedman_exact(x) -> float | None:
+    """The exact p of Friedman's test of a table without ties within a subject: under the null
+    hypothesis each subject's ranks are one of the k! orders, all equally likely, so the
+    distribution of the rank sums is the n-fold convolution of the orders — enumerated by dynamic
+    programming over the vectors of rank sums — and p is the probability of a statistic at least
+    the observed one.  None with ties, or when a step would cost more than :data:`_EXACT_WORK`
+    updates (then the χ² approximation is good: many subjects)."""
+    import itertools
+
+    x = _table(x)
+    n, k = x.shape
+    if any(len(set(row)) < k for row in x.tolist()):
+        return None
+    ranks = np.argsort(np.argsort(x, axis=1), axis=1) + 1
+    observed = int(np.sum(ranks.sum(axis=0) ** 2))  # Σ R_j²: the statistic up to constants
+    orders = [tuple(p) for p in itertools.permutations(range(1, k + 1))]
+    counts = {tuple([0] * k): 1}
+    for _ in range(n):
+        if len(counts) * len(orders) > _EXACT_WORK:
+            return None  # many subjects or filters: the χ² approximation is good there
+        nxt: dict[tuple[int, ...], int] = {}
+        for sums, c in counts.items():
+            for o in orders:
+                key = tuple(a + b for a, b in zip(sums, o))
+                nxt[key] = nxt.get(key, 0) + c
+        counts = nxt
+    total = math.factorial(k) ** n
+    at_least = sum(c for sums, c in counts.items() if sum(v * v for v in sums) >= observed)
+    return at_least / total
 
 
 def shapiro(v) -> tuple[float, float]:

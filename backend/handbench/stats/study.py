@@ -16,7 +16,7 @@ from scipy import stats as sps
 
 from handbench.metrics.table_ii import NONPARAMETRIC_FIELDS
 from handbench.stats.bayes import bf_anova_rm, bf_paired_t, bf_robustness
-from handbench.stats.frequentist import friedman, paired_posthoc, rm_anova, shapiro
+from handbench.stats.frequentist import friedman, friedman_exact, paired_posthoc, rm_anova, shapiro
 from handbench.stats.twoway import two_way
 
 __all__ = ["ICC_ANALYSES", "study_icc", "study_statistics", "two_way_statistics", "study_two_way", "NONPARAMETRIC_FIELDS"]
@@ -41,7 +41,9 @@ def study_statistics(tables: dict[str, np.ndarray], algorithms: list[str]) -> di
         if field in NONPARAMETRIC_FIELDS:
             if x.shape[1] > 2:
                 chi2, p = friedman(x)
-                d["test"] = {"name": "Friedman", "chi2": chi2, "df": x.shape[1] - 1, "p": p}
+                exact = friedman_exact(x)  # small studies: the χ² approximation is poor (n = 3: 0.0498 vs 0.028)
+                d["test"] = {"name": "Friedman", "chi2": chi2, "df": x.shape[1] - 1,
+                             "p": exact if exact is not None else p, "p_asymptotic": p, "exact": exact is not None}
             post = []
             for i, j in pairs:
                 r = sps.wilcoxon(x[:, i], x[:, j])

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, special, stats
 
-from handbench.stats.frequentist import RMAnova, _contrasts
+from handbench.stats.frequentist import RMAnova, _contrasts, mauchly
 
 __all__ = ["RMAnova2", "rm_anova2", "bf_anova_rm2", "two_way"]
 
@@ -93,9 +93,8 @@ def _effect(z: np.ndarray, ss_total: float, name: str) -> RMAnova:
             w = chi2 = mp = math.nan
         else:
             log_w = logdet - k * math.log(tr / k)
-            d = 1.0 - (2 * k * k + k + 2) / (6.0 * k * (n - 1))
-            w, chi2 = math.exp(log_w), -(n - 1) * d * log_w
-            mp = float(stats.chi2.sf(chi2, k * (k + 1) / 2 - 1))
+            w = math.exp(log_w)
+            chi2, mp = mauchly(log_w, k, n - 1)  # to second order, as R's mauchly.test
     return RMAnova(F=f, df1=df1, df2=df2, p=float(stats.f.sf(f, df1, df2)), eps_gg=eps,
                    p_gg=float(stats.f.sf(f, df1 * eps, df2 * eps)), mauchly_w=w, mauchly_chi2=chi2,
                    mauchly_p=mp, sphericity=bool(mp > 0.05))
