@@ -70,7 +70,7 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
 
     from handbench import __version__
     from handbench.executor import LocalExecutor
-    from handbench.stats.study import study_icc, study_statistics, study_two_way
+    from handbench.stats.study import study_icc, study_statistics, study_synergies, study_two_way
 
     sessions = find_sessions(paths)
     if len(sessions) < 3:
@@ -110,6 +110,7 @@ def run_study(paths, filters=ALGORITHMS, overrides: dict[str, dict] | None = Non
         "statistics": study_statistics(tables, list(filters)),
         "two_way": study_two_way(per_subject, list(filters)),
         "icc": study_icc(per_subject, list(filters)),  # internal consistency (beyond the paper)
+        "synergies": study_synergies(per_subject, list(filters)),  # kinematic synergies (beyond the paper)
         "per_subject": per_subject, "example_traces": example_trace, "excluded": excluded,
         "provenance": {"software": f"handbench {__version__}", "data": [r["provenance"].get("data") for r in per_subject],
                        "sessions": [str(s) for i, s in enumerate(sessions) if i not in {e["index"] for e in excluded}],

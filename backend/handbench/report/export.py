@@ -12,7 +12,7 @@ from handbench.filters.registry import labels
 from handbench.jsonio import dumps
 from handbench.metrics.table_ii import TABLE_II
 
-__all__ = ["LABELS", "icc_summary_rows", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
+__all__ = ["LABELS", "icc_summary_rows", "synergy_rows", "reference_note", "table_ii_rows", "test_text", "write_csv", "write_json"]
 
 LABELS = {m.field: m.title for m in TABLE_II}  # the metric table's
 ALGO_LABELS = labels(optical=False)  # the filter registry's
@@ -177,7 +177,34 @@ def write_csv(study: dict, folder: str | Path) -> list[Path]:
               [(r["analysis"], r["algorithm"], r["dof"], repr(r["icc2"]), repr(r["icc2_ci"][0]), repr(r["icc2_ci"][1]),
                 repr(r["icc3"]), repr(r["icc3_ci"][0]), repr(r["icc3_ci"][1]), r["n"], r["k"], repr(r["F"]), repr(r["p"]))
                for r in study["icc"]])
+    syn = study.get("synergies")
+    if syn and syn.get("subjects"):
+        rows = []
+        for a, per_k in syn["variance_explained"].items():
+            for k, vals in per_k.items():
+                ang = syn["principal_angle_deg"].get(a, {}).get(k)
+                rows.append((a, k, repr(float(np.mean(vals))), repr(float(np.std(vals, ddof=1))) if len(vals) > 1 else "",
+                             repr(float(np.mean(ang))) if ang else "", len(vals)))
+        write("synergies.csv", ["algorithm", "k", "variance_explained_mean", "variance_explained_sd",
+                                "principal_angle_to_optical_deg_mean", "subjects"], rows)
     return paths
+
+
+def synergy_rows(study: dict) -> list[dict]:
+    """Per algorithm (and the optical reference): the variance the first k synergies explain and
+    the largest principal angle to the optical reference's, means over subjects (the report's table)."""
+    syn = study.get("synergies") or {}
+    if not syn.get("subjects"):
+        return []
+    out = []
+    for a, per_k in syn["variance_explained"].items():
+        row = {"algorithm": a, "cells": []}
+        for k in syn["ks"]:
+            ve = per_k[str(k)]
+            ang = syn["principal_angle_deg"].get(a, {}).get(str(k))
+            row["cells"].append(f"{100 * np.mean(ve):.1f} %" + (f", {np.mean(ang):.1f}°" if ang else ""))
+        out.append(row)
+    return out
 
 
 def icc_summary_rows(study: dict) -> list[dict]:

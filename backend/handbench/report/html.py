@@ -9,7 +9,7 @@ import math
 import os
 from pathlib import Path
 
-from handbench.report.export import ALGO_LABELS, icc_summary_rows, reference_note, table_ii_rows, two_way_rows
+from handbench.report.export import ALGO_LABELS, icc_summary_rows, reference_note, synergy_rows, table_ii_rows, two_way_rows
 from handbench.viz.report import report_figures
 
 __all__ = ["write_html", "render_html"]
@@ -88,6 +88,7 @@ Cauchy width 0.707).</p>
 <table id="table-ii"><thead><tr><th>Characteristic</th>{head}<th>Test</th></tr></thead><tbody>{body}</tbody></table>
 {_two_way_section(study)}
 {_icc_section(study)}
+{_synergy_section(study)}
 <h2>Figures</h2>{divs}
 {_replay_section(replay)}
 {_excluded_section(study)}
@@ -125,6 +126,24 @@ def _icc_section(study: dict) -> str:
             "the CSV export's <code>icc.csv</code>.</p>"
             "<table id=\"icc\"><thead><tr><th>Analysis</th><th>Algorithm</th><th>DoFs</th><th>targets × raters</th>"
             f"<th>ICC(2,1)</th><th>ICC(3,1)</th></tr></thead><tbody>{body}</tbody></table>")
+
+
+def _synergy_section(study: dict) -> str:
+    rows = synergy_rows(study)
+    if not rows:
+        return ""
+    syn = study["synergies"]
+    head = "".join(f"<th>k = {k}</th>" for k in syn["ks"])
+    label = {**ALGO_LABELS, "optical": "optical reference"}
+    body = "".join(f"<tr data-algorithm=\"{html.escape(r['algorithm'])}\"><td>{html.escape(label.get(r['algorithm'], r['algorithm']))}"
+                   "</td>" + "".join(f"<td class=num>{html.escape(c)}</td>" for c in r["cells"]) + "</tr>" for r in rows)
+    tests = "; ".join(f"{html.escape(name.replace('_', ' '))}: F({t['df1']}, {t['df2']}) = {t['F']:.2f}, p = {t['p_reported']:.4f}"
+                      for name, t in syn["tests"].items())
+    return ("<h2>Kinematic synergies (beyond the paper)</h2><p>Per subject, a PCA of the fingers' flexion over the "
+            f"static grasps' postures ({syn['subjects']} subjects): the variance the first k components explain and "
+            "the largest principal angle between a filter's first-k subspace and the optical reference's (means over "
+            f"subjects; <code>synergies.csv</code>).  RM-ANOVA across the filters: {tests or 'not computed'}.</p>"
+            f"<table id=\"synergies\"><thead><tr><th>Algorithm</th>{head}</tr></thead><tbody>{body}</tbody></table>")
 
 
 def _excluded_section(study: dict) -> str:

@@ -19,7 +19,7 @@ from handbench.stats.bayes import bf_anova_rm, bf_paired_t, bf_robustness
 from handbench.stats.frequentist import friedman, friedman_exact, paired_posthoc, rm_anova, shapiro
 from handbench.stats.twoway import two_way
 
-__all__ = ["ICC_ANALYSES", "study_icc", "study_statistics", "two_way_statistics", "study_two_way", "NONPARAMETRIC_FIELDS"]
+__all__ = ["ICC_ANALYSES", "study_icc", "study_synergies", "study_statistics", "two_way_statistics", "study_two_way", "NONPARAMETRIC_FIELDS"]
 
 
 
@@ -166,3 +166,68 @@ def study_icc(per_subject: list[dict], filters: list[str]) -> list[dict]:
                     [[np.nan if a[j] is None else a[j], np.nan if o[j] is None else o[j]]
                      for tr in trials for a, o in zip(tr["imu_deg"], tr["optical_deg"])])
     return rows
+
+
+def _pca(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal components of the rows of ``x`` (postures × DoFs), centred: the variance
+    explained by each (fractions, decreasing) and the components as columns (DoFs × components)."""
+    xc = x - x.mean(axis=0)
+    _, s, vt = np.linalg.svd(xc, full_matrices=False)
+    var = s * s
+    total = var.sum()
+    return (var / total if total > 0 else var), vt.T
+
+
+def study_synergies(per_subject: list[dict], filters: list[str], ks=(1, 2, 3)) -> dict:
+    """Kinematic synergies (the paper's future work): per subject, a PCA of the finger-flexion DoFs
+    over the static grasps' postures (each grasp trial's mean angles) for every filter and for the
+    optical reference; the cumulative variance the first ``k`` components explain, and the largest
+    principal angle between a filter's first-``k`` subspace and the optical reference's
+    (Björck & Golub 1973; ``scipy.linalg.subspace_angles``).  The study statistics compare the
+    filters on both (RM-ANOVA over subjects, as Table II's).  Postures with a DoF missing in any are
+    left out; a subject with fewer than ``max(ks) + 2`` postures left is skipped."""
+    from scipy.linalg import subspace_angles
+
+    names = [*filters, "optical"]
+    explained = {a: {k: [] for k in ks} for a in names}
+    angles = {a: {k: [] for k in ks} for a in filters}
+    dofs = None
+    for r in per_subject:
+        trials = {a: r["algorithms"][a]["metrics"].get("static_trials") for a in filters}
+        if not all(trials.values()):
+            continue
+        first = trials[filters[0]]
+        dofs = first["dofs"]
+        opt = np.asarray(first["optical_deg"], dtype=np.float64)
+        imu = {a: np.asarray(t["imu_deg"], dtype=np.float64) for a, t in trials.items()}
+        ok = np.all(np.isfinite(opt), axis=1) & np.all([np.all(np.isfinite(v), axis=1) for v in imu.values()], axis=0)
+        if ok.sum() < max(ks) + 2:
+            continue
+        comps = {}
+        for a, x in [*imu.items(), ("optical", opt)]:
+            ve, vecs = _pca(x[ok])
+            comps[a] = vecs
+            for k in ks:
+                explained[a][k].append(float(ve[:k].sum()))
+        for a in filters:
+            for k in ks:
+                angles[a][k].append(float(np.degrees(subspace_angles(comps[a][:, :k], comps["optical"][:, :k]).max())))
+    out = {"dofs": dofs, "ks": list(ks), "subjects": len(next(iter(explained["optical"].values()))),
+           "variance_explained": {a: {str(k): v for k, v in d.items()} for a, d in explained.items()},
+           "principal_angle_deg": {a: {str(k): v for k, v in d.items()} for a, d in angles.items()}, "tests": {}}
+    n = out["subjects"]
+    if n >= 3 and len(filters) >= 2:
+        for what, table in (("variance_explained", explained), ("principal_angle_deg", angles)):
+            for k in ks:
+                x = np.array([table[a][k] for a in filters]).T  # subjects × filters
+                resid = x - x.mean(axis=0) - x.mean(axis=1, keepdims=True) + x.mean()
+                if not np.abs(resid).max() > 1e-12 * max(1.0, float(np.abs(x).max())):
+                    continue  # no error variance (the filters alike in every subject): F is undefined
+                try:
+                    t = rm_anova(x)
+                except ValueError:
+                    continue
+                out["tests"][f"{what}_k{k}"] = {"F": t.F, "df1": t.df1, "df2": t.df2, "p": t.p, "p_gg": t.p_gg,
+                                                "eps_gg": t.eps_gg, "corrected": not t.sphericity,
+                                                "p_reported": t.p if t.sphericity else t.p_gg}
+    return out
