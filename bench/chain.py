@@ -39,7 +39,13 @@ def main() -> None:
     ap.add_argument("--realism", choices=["ideal", "paper"], default="paper")
     ap.add_argument("--recording", default="static_grasps")
     ap.add_argument("--filters", nargs="+", default=list(registry()))
+    ap.add_argument("--set", nargs="*", default=[], metavar="FILTER.GAIN=VALUE", help="gains other than the defaults")
     args = ap.parse_args()
+    over: dict[str, dict[str, float]] = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        f, _, g = key.partition(".")
+        over.setdefault(f, {})[g] = float(value)
     rows = {f: {"groups": {g: [] for g in GROUPS}, "all": [], "per_dof": [], "excursion": [], "cpu": []}
             for f in args.filters}
     with tempfile.TemporaryDirectory() as tmp:
@@ -52,7 +58,7 @@ def main() -> None:
             true = truth["joint_angles_rad"]
             late = t - t[0] > 5.0
             for f in args.filters:
-                a = ev.imu_angles(f, make_params(f), args.recording)
+                a = ev.imu_angles(f, make_params(f, over.get(f)), args.recording)
                 e = np.degrees(np.abs(np.angle(np.exp(1j * (a - true)))))  # wrapped to ±180°
                 r = rows[f]
                 for g, pick in GROUPS.items():
@@ -60,7 +66,7 @@ def main() -> None:
                 r["all"].append(float(np.nanmean(e)))
                 r["per_dof"].append(np.nanmean(e, axis=0))
                 r["excursion"].append(float(np.nanmax(e[late])))
-                r["cpu"].append(ev.orientations(f, make_params(f), args.recording)[1])
+                r["cpu"].append(ev.orientations(f, make_params(f, over.get(f)), args.recording)[1])
             print(f"subject {i + 1}/{args.subjects} done", flush=True)
     print(f"\n{args.recording}, {args.subjects} full-protocol subjects from seed {args.seed}, realism {args.realism}: "
           f"mean |IMU − true| (°), all 20 DoFs, anatomical joint angles")

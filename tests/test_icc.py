@@ -86,3 +86,16 @@ def test_a_studys_internal_consistency_from_its_trials(tmp_path):
         got = list(csv.DictReader(f))
     assert len(got) == len(rows) and float(got[0]["icc2_1"]) == rows[0]["icc2"]
     assert 'id="icc"' in render_html(st)
+
+
+def test_a_degenerate_table_gives_an_undefined_ci_not_a_warning():
+    """Found by a 3-subject study with 4 filters: a table whose ICC(2,1) is negative with the
+    mixture of MSC and MSE cancelling gives Satterthwaite's v ≈ 0, an infinite F quantile and
+    ∞/∞ in the CI — a RuntimeWarning (an error in the suite), not a number.  (This table was found
+    by a random search against the formula as it was.)  The ICCs stay defined; the CI is NaN."""
+    y = np.array([[12.7, -14.1, -9.1], [2.6, -12.4, -1.6], [-2.6, -2.4, -1.4]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = icc(y)
+    assert np.isfinite(r.icc2) and np.isfinite(r.icc3) and r.icc2 < 0
+    assert all(np.isnan(v) for v in r.icc2_ci) or all(np.isfinite(v) for v in r.icc2_ci)

@@ -259,3 +259,17 @@ def test_staged_imports_are_bounded_in_number_and_bytes_and_swept(tmp_path, orig
         assert r.status_code == 201
     with TestClient(create_app(settings), base_url="http://localhost"):
         assert staged() == []
+
+
+def test_an_unknown_address_or_method_says_what_to_do(client):
+    """Issue #34 finding 6: an address the API does not have answered 404 "Not Found", a method a
+    route does not take 405 "Method Not Allowed" — nothing a person can act on.  Both now name the
+    request, and the 405 the methods the route takes (its Allow header kept)."""
+    r = client.get("/api/nope")
+    assert r.status_code == 404
+    assert r.json() == {"code": "not_found", "field": None,
+                        "message": "no such address: GET /api/nope (the API's routes are listed at /docs and in "
+                                   "shared/openapi.json)"}
+    r = client.put("/api/imports")
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+    assert r.json()["message"] == "PUT is not taken by /api/imports; it takes POST"

@@ -53,7 +53,7 @@ def test_exports(study, tmp_path):
     assert len(rows) == 8 * 3 * len(TABLE_II_FIELDS)
     r = next(r for r in rows if r["subject"] == "S05" and r["algorithm"] == "ekf" and r["metric"] == "pointing_rmse_deg")
     assert float(r["value"]) == st["tables"]["pointing_rmse_deg"][4][0]
-    assert {p.name for p in paths} == {"table_ii_per_subject.csv", "table_ii.csv", "statistics.csv"}
+    assert {p.name for p in paths} == {"table_ii_per_subject.csv", "table_ii.csv", "statistics.csv", "icc.csv", "synergies.csv"}
     pdf = write_pdf(st, tmp_path / "r.pdf").read_bytes()
     assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") >= 1 + len(report_figures(st))
     html = write_html(st, tmp_path / "r.html").read_text()

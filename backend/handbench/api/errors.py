@@ -38,6 +38,19 @@ class ApiError(Exception):
         self.extra = extra or {}  # more fields of a documented body (DuplicateBody's session_id)
 
 
+def _methods_of(app: FastAPI, path: str) -> list[str]:
+    """The methods the API takes at ``path`` (from its OpenAPI schema's path templates)."""
+    import re
+
+    table = getattr(app.state, "route_methods", None)
+    if table is None:
+        table = [(re.compile("^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(t)) + "$"),
+                  {m.upper() for m in ops if m in ("get", "post", "put", "patch", "delete")})
+                 for t, ops in app.openapi().get("paths", {}).items()]
+        app.state.route_methods = table
+    return sorted({m for rx, ms in table if rx.match(path) for m in ms})
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ApiError)
     async def _api(_: Request, e: ApiError):
@@ -52,11 +65,28 @@ def install_error_handlers(app: FastAPI) -> None:
                                                                field=field or None).model_dump())
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, e: StarletteHTTPException):
-        return JSONResponse(status_code=e.status_code, content=ErrorBody(
+    async def _http(request: Request, e: StarletteHTTPException):
+        message = str(e.detail)
+        path = request.url.path[:200]
+        headers = dict(e.headers or {})
+        status = e.status_code
+        if status in (404, 405) and request.url.path.startswith("/api/"):
+            # an API address with another method falls through to the dashboard's files (GET, HEAD):
+            # the methods are the API route's
+            taken = _methods_of(request.app, request.url.path)
+            if taken and request.method not in taken:
+                status, message, headers = 405, "Method Not Allowed", {"allow": ", ".join(taken)}
+        # the router's own answers say what a person can do (#34: "Not Found", "Method Not Allowed")
+        if status == 404 and message == "Not Found":
+            message = (f"no such address: {request.method} {path} (the API's routes are listed at /docs and in "
+                       f"shared/openapi.json)")
+        elif status == 405 and message == "Method Not Allowed":
+            allowed = headers.get("allow") or headers.get("Allow") or ""
+            message = f"{request.method} is not taken by {path}" + (f"; it takes {allowed}" if allowed else "")
+        return JSONResponse(status_code=status, content=ErrorBody(
             code={400: "invalid_body", 404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
-                e.status_code, "http_error"),
-            message=str(e.detail)).model_dump())
+                status, "http_error"),
+            message=message).model_dump(), headers=headers or None)
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, e: Exception):

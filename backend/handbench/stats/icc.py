@@ -78,11 +78,12 @@ def icc(y, *, alpha: float = 0.05) -> ICC:
     else:
         a = k * icc2 / (n * (1.0 - icc2))
         b = 1.0 + k * icc2 * (n - 1) / (n * (1.0 - icc2))
-        v = (a * msc + b * mse) ** 2 / ((a * msc) ** 2 / df_c + (b * mse) ** 2 / df_e)
-        f_star = stats.f.ppf(q, df_r, v)
-        f_star_u = stats.f.ppf(q, v, df_r)
-        lo = n * (msr - f_star * mse) / (f_star * (k * msc + (k * n - k - n) * mse) + n * msr)
-        hi = n * (f_star_u * msr - mse) / (k * msc + (k * n - k - n) * mse + n * f_star_u * msr)
-        ci2 = (float(lo), float(hi))
+        with np.errstate(divide="ignore", invalid="ignore"):  # a degenerate table: the CI is undefined (NaN)
+            v = (a * msc + b * mse) ** 2 / ((a * msc) ** 2 / df_c + (b * mse) ** 2 / df_e)
+            f_star = stats.f.ppf(q, df_r, v)
+            f_star_u = stats.f.ppf(q, v, df_r)
+            lo = np.float64(n * (msr - f_star * mse)) / np.float64(f_star * (k * msc + (k * n - k - n) * mse) + n * msr)
+            hi = np.float64(n * (f_star_u * msr - mse)) / np.float64(k * msc + (k * n - k - n) * mse + n * f_star_u * msr)
+        ci2 = (float(lo), float(hi)) if np.isfinite(lo) and np.isfinite(hi) else (math.nan, math.nan)
     return ICC(icc2=float(icc2), icc2_ci=(float(ci2[0]), float(ci2[1])), icc3=float(icc3),
                icc3_ci=(float(ci3[0]), float(ci3[1])), n=n, k=k, F=float(f), df1=df_r, df2=df_e, p=p)
