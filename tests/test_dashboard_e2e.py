@@ -381,6 +381,12 @@ def test_study_and_gain_optimisation_pages(service, browser, tmp_path):
     assert two.count() == len(stats["two_way_table"]) >= 6
     for i, r in enumerate(stats["two_way_table"]):
         assert two.nth(i).locator("td.test").inner_text() == r["text"]
+    # beyond the paper: internal consistency and synergies, as the API gives them
+    icc_rows = page.get_by_test_id("study-icc").locator("tbody tr")
+    assert icc_rows.count() == len(stats["icc_table"]) > 0
+    assert icc_rows.first.locator("td.num").nth(2).inner_text() == stats["icc_table"][0]["icc2"]
+    syn_rows = page.get_by_test_id("study-synergies").locator("tbody tr")
+    assert syn_rows.count() == len(stats["synergy_table"]) == len(stats["algorithms"]) + 1  # and the optical reference
 
     page.get_by_role("button", name="Optimise gains").click()
     page.get_by_test_id("optimise-progress").wait_for(timeout=30_000)  # progress while it runs

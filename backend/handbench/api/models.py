@@ -352,6 +352,25 @@ class TwoWay(BaseModel):
     n_subjects: int | None = None
 
 
+class IccSummaryRow(BaseModel):
+    """Internal consistency (beyond the paper) of one analysis and algorithm: the median ICC over the DoFs."""
+    analysis: Literal["repeatability_flat", "repeatability_clenched", "against_optical"]
+    what: str = Field(description="what the analysis compares, in words")
+    algorithm: FilterName
+    dofs: int
+    icc2: str = Field(description="ICC(2,1), absolute agreement: median [range] over the DoFs")
+    icc3: str = Field(description="ICC(3,1), consistency: median [range] over the DoFs")
+    n: int = Field(description="targets")
+    k: int = Field(description="raters")
+
+
+class SynergyRow(BaseModel):
+    """Kinematic synergies (beyond the paper) of one algorithm or the optical reference: per k, the
+    variance the first k components explain and the largest principal angle to the optical reference's."""
+    algorithm: str = Field(description="a filter's name, or 'optical'")
+    cells: list[str]
+
+
 class StudyStatistics(BaseModel):
     algorithms: list[FilterName]
     subjects: list[str]
@@ -364,6 +383,9 @@ class StudyStatistics(BaseModel):
         default_factory=dict, description="DoF × algorithm and pose × algorithm (a study without static grasps: none)")
     two_way_table: list[TwoWayRow] = Field(default_factory=list, description="the two-way ANOVAs as the report prints them")
     figures: dict[str, dict] = Field(default_factory=dict, description="the report's figures (plotly figure dicts: data, layout)")
+    icc_table: list[IccSummaryRow] = Field(default_factory=list, description="internal consistency, as the report prints it")
+    synergy_ks: list[int] = Field(default_factory=list, description="the k of each synergy_table cell")
+    synergy_table: list[SynergyRow] = Field(default_factory=list, description="kinematic synergies, as the report prints them")
     provenance: dict
 
 

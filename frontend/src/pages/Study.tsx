@@ -3,7 +3,7 @@ import { api, download, downloadStudyExport, errorText, type Schemas, type Sessi
 import { EXPORT_FORMATS, exportFileName, type ExportFormat } from "../lib/exports";
 import { Plot } from "../components/Plot";
 import { Progress } from "../components/Progress";
-import { ALGORITHMS, BEYOND_PAPER, LABELS } from "../lib/algorithms";
+import { ALGORITHMS, BEYOND_PAPER, LABELS, type Algorithm } from "../lib/algorithms";
 import { settle } from "../lib/poll";
 import { duplicateSubjects } from "../lib/subjects";
 import { Optimise } from "./Optimise";
@@ -173,6 +173,38 @@ export function StudyPage() {
             ))}
           </tbody>
         </table>
+      )}
+      {stats && ((stats.icc_table ?? []).length > 0 || (stats.synergy_table ?? []).length > 0) && (
+        <section className="beyond" data-testid="study-beyond">
+          <h3>Beyond the paper</h3>
+          {(stats.icc_table ?? []).length > 0 && (
+            <table className="table-ii" data-testid="study-icc">
+              <caption>Internal consistency: intraclass correlation per DoF, median [range] over the DoFs (every DoF with its
+                95 % CI in the CSV export's icc.csv)</caption>
+              <thead><tr><th>Analysis</th><th>Algorithm</th><th>DoFs</th><th>targets × raters</th><th>ICC(2,1)</th><th>ICC(3,1)</th></tr></thead>
+              <tbody>
+                {(stats.icc_table ?? []).map((r) => (
+                  <tr key={`${r.analysis}-${r.algorithm}`}><td>{r.what}</td><td>{LABELS[r.algorithm] ?? r.algorithm}</td>
+                    <td className="num">{r.dofs}</td><td className="num">{r.n} × {r.k}</td>
+                    <td className="num">{r.icc2}</td><td className="num">{r.icc3}</td></tr>
+                ))}
+              </tbody>
+            </table>
+          )}
+          {(stats.synergy_table ?? []).length > 0 && (
+            <table className="table-ii" data-testid="study-synergies">
+              <caption>Kinematic synergies of the fingers' flexion over the static grasps: variance the first k components
+                explain, and the largest principal angle to the optical reference's (means over subjects)</caption>
+              <thead><tr><th>Algorithm</th>{(stats.synergy_ks ?? []).map((k) => <th key={k}>k = {k}</th>)}</tr></thead>
+              <tbody>
+                {(stats.synergy_table ?? []).map((r) => (
+                  <tr key={r.algorithm}><td>{r.algorithm === "optical" ? "optical reference" : LABELS[r.algorithm as Algorithm] ?? r.algorithm}</td>
+                    {r.cells.map((c, i) => <td key={i} className="num">{c}</td>)}</tr>
+                ))}
+              </tbody>
+            </table>
+          )}
+        </section>
       )}
       {stats && (stats.excluded ?? []).length > 0 && (
         <div className="excluded" data-testid="study-excluded">

@@ -75,7 +75,7 @@ def study_statistics(request: Request, study_id: str) -> dict:
     """Table II per subject, the statistics of every metric, and Table II's rows as the report
     prints them."""
     from handbench.api.encoding import json_safe
-    from handbench.report.export import table_ii_rows, two_way_rows
+    from handbench.report.export import icc_summary_rows, synergy_rows, table_ii_rows, two_way_rows
     from handbench.viz.report import report_figures
 
     res = _result(request, study_id)
@@ -85,6 +85,9 @@ def study_statistics(request: Request, study_id: str) -> dict:
     out["table_ii"] = table_ii_rows(res)
     out["two_way_table"] = two_way_rows(res)
     out["figures"] = json_safe(report_figures(res))
+    out["icc_table"] = icc_summary_rows(res)  # beyond the paper (studies evaluated before: none)
+    out["synergy_ks"] = (res.get("synergies") or {}).get("ks", [])
+    out["synergy_table"] = synergy_rows(res)
     return out
 
 
