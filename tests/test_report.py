@@ -103,6 +103,9 @@ def test_report_cli(study, tmp_path, capsys):
                  "--filters", "madgwick", "ekf"]) == 0
     text = capsys.readouterr().out
     assert "Table II — 3 subjects" in text and out.is_file() and pdf.is_file()
+    # beyond the paper, in the command's own output too
+    assert "Internal consistency (ICC(2,1) / ICC(3,1)" in text and "  repeatability_flat      madgwick" in text
+    assert "Kinematic synergies" in text and "  optical   " in text
     doc = json.loads((csv_dir / "study.json").read_text())
     assert doc["algorithms"] == ["madgwick", "ekf"] and len(doc["subjects"]) == 3
     assert main(["report", str(tmp_path / "empty")]) == 2

@@ -314,6 +314,20 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(f"Table II — {len(study['subjects'])} subjects")
     for r in table_ii_rows(study):
         print(f"{r['label']:<42}" + "".join(f"{c:>16}" for c in r["cells"]) + f"   {r['test']}")
+    from handbench.report.export import icc_summary_rows, synergy_rows
+
+    icc_rows = icc_summary_rows(study)
+    if icc_rows:  # beyond the paper: each DoF with its CI in the CSV's icc.csv
+        print("Internal consistency (ICC(2,1) / ICC(3,1), median [range] over the DoFs)")
+        for r in icc_rows:
+            print(f"  {r['analysis']:<24}{r['algorithm']:<10}{r['icc2']:>22}{r['icc3']:>22}")
+    syn = synergy_rows(study)
+    if syn:
+        ks = study["synergies"]["ks"]
+        print("Kinematic synergies (variance explained, principal angle to the optical reference's) for k = "
+              + ", ".join(map(str, ks)))
+        for r in syn:
+            print(f"  {r['algorithm']:<10}" + "".join(f"{c:>20}" for c in r["cells"]))
     for p in written:
         print(f"written: {p}")
     for e in study["excluded"]:
