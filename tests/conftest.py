@@ -56,8 +56,8 @@ def pytest_sessionfinish(session, exitstatus):
     config = session.config
     if hasattr(config, "workerinput") or exitstatus != 0 or config.option.keyword or config.option.markexpr:
         return
-    if config.option.maxfail or len(config.args) != 1 or Path(config.args[0]).resolve() != DURATIONS.parent:
-        return  # a selection of files, or a run stopped at its first failure: not the whole suite
+    if set(_SPENT) != {p.name for p in DURATIONS.parent.glob("test_*.py")}:
+        return  # not every test file ran (a selection, or a run stopped early): not the whole suite
     doc = {"about": "seconds per test file in the last complete passing run (tests/conftest.py orders the "
                     "files longest first from it; written by that run)",
            "seconds": {k: round(v, 1) for k, v in sorted(_SPENT.items(), key=lambda kv: -kv[1])}}

@@ -79,12 +79,11 @@ def test_after_the_set_up_warm_up_the_sample_compiles_nothing(tmp_path):
     import subprocess
     import sys
 
-    import pytest
+    from handbench.warmup import cache_dir, is_warm, warm_cache
 
-    from handbench.warmup import cache_dir, is_warm
-
-    if cache_dir() is None or not is_warm():
-        pytest.skip("the cache is not warm here (HANDBENCH_NO_WARMUP, or NUMBA_CACHE_DIR set elsewhere)")
+    assert cache_dir() is not None  # the package's folder (a checkout is writable)
+    if not is_warm():  # set-up skipped (HANDBENCH_NO_WARMUP): warm it here, as scripts/setup does
+        assert warm_cache() and is_warm()
     code = r"""
 import sys, json
 from numba.core.registry import CPUDispatcher

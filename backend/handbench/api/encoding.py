@@ -41,15 +41,8 @@ def encode_traces(doc: dict) -> Traces:
 
 def json_safe(obj):
     """``obj`` with every non-finite float (NaN, ±inf: JSON has none) as None, numpy scalars as
-    Python numbers — for figure dicts built with numpy (a missing subject's value is a gap)."""
-    import math
+    Python numbers — for figure dicts built with numpy (a missing subject's value is a gap):
+    :func:`handbench.jsonio.strict`."""
+    from handbench.jsonio import strict
 
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):  # a numpy scalar
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+    return strict(obj)

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import html
 import json
-import math
 import os
 from pathlib import Path
 
+from handbench.jsonio import dumps
 from handbench.report.export import ALGO_LABELS, icc_summary_rows, reference_note, synergy_rows, table_ii_rows, two_way_rows
 from handbench.viz.report import report_figures
 
@@ -25,20 +25,10 @@ def script_json(obj) -> str:
     ``\\u`` escapes (a ``</script>`` or ``<!--`` in a subject id would otherwise end the block
     or change how the page parses it), and U+2028/U+2029, which end a line in older JavaScript.
     Non-finite numbers are ``null`` (plotly's gap)."""
-    text = json.dumps(_finite(obj), allow_nan=False, ensure_ascii=False)
+    text = dumps(obj, ensure_ascii=False)  # strict: gaps null
     for ch, esc in (("<", "\\u003c"), (">", "\\u003e"), ("&", "\\u0026"), ("\u2028", "\\u2028"), ("\u2029", "\\u2029")):
         text = text.replace(ch, esc)
     return text
-
-
-def _finite(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def figure_html(figs: dict[str, dict]) -> tuple[str, str]:
